@@ -1,0 +1,3 @@
+# @package _global_
+# Paper fig. 3: the initial TD3 set-up (section 1.3), uniform replay, no clipping, no schedule.
+experiment: baseline

@@ -1,0 +1,2 @@
+# TorchRL's RandomSampler: every stored transition equally likely.
+sampler: uniform

@@ -1,0 +1,2 @@
+# Nothing changes: every parameter keeps the agent's configured value.
+name: none

@@ -1,0 +1,130 @@
+"""The TD3 parts together: networks, TorchRL's TD3Loss, Adam, SoftUpdate, exploration noise."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModule, TensorDictSequential
+from torchrl.data import TensorSpec
+from torchrl.modules import AdditiveGaussianModule
+from torchrl.objectives import SoftUpdate, TD3Loss, ValueEstimators
+
+from walker_rl.networks import make_actor, make_critic
+
+
+@dataclass(frozen=True)
+class TD3Hyperparameters:
+    """What the agent needs to know; see ``walker_rl.config.AgentConfig`` for each meaning."""
+
+    hidden_sizes: tuple[int, ...] = (400, 300)
+    lr: float = 3e-4
+    tau: float = 0.05
+    gamma: float = 0.99
+    sigma_a: float = 0.1
+    sigma_t: float = 0.2
+    noise_clip: float = 0.5
+    policy_delay: int = 2
+    batch_size: int = 100
+
+
+class TD3Agent:
+    """Twin critics, target policy smoothing and delayed actor updates, on TorchRL parts.
+
+    ``update(batch)`` is one TD3 gradient step: the critics learn every call, the actor and
+    the target networks every ``policy_delay`` calls. ``exploration_policy`` is the actor
+    followed by Gaussian noise of std ``sigma_a``, for the collector.
+
+    Examples:
+        >>> from walker_rl.envs import make_env
+        >>> env = make_env("normal", seed=0)
+        >>> agent = TD3Agent(env.observation_spec["observation"].shape[-1], env.action_spec,
+        ...                  TD3Hyperparameters(hidden_sizes=(64, 64)))
+        >>> rollout = env.rollout(10, agent.exploration_policy)
+        >>> losses = agent.update(rollout)
+        >>> sorted(losses)
+        ['loss_qvalue', 'q_mean']
+    """
+
+    def __init__(
+        self,
+        observation_size: int,
+        action_spec: TensorSpec,
+        hp: TD3Hyperparameters,
+        device: str | torch.device = "cpu",
+    ) -> None:
+        self.hp = hp
+        self.device = torch.device(device)
+        action_size = action_spec.shape[-1]
+        self.actor: TensorDictModule = make_actor(
+            observation_size, action_size, hp.hidden_sizes, device=self.device
+        )
+        critic = make_critic(observation_size, action_size, hp.hidden_sizes, device=self.device)
+        self.loss = TD3Loss(
+            actor_network=self.actor,
+            qvalue_network=critic,
+            action_spec=action_spec,
+            num_qvalue_nets=2,
+            policy_noise=hp.sigma_t,
+            noise_clip=hp.noise_clip,
+            loss_function="l2",
+            delay_actor=True,
+            delay_qvalue=True,
+            deactivate_vmap=True,  # a loop over the two critics is faster than vmap on a CPU
+        )
+        self.loss.make_value_estimator(ValueEstimators.TD0, gamma=hp.gamma)
+        self.target_updater = SoftUpdate(self.loss, tau=hp.tau)
+        self.exploration = AdditiveGaussianModule(
+            spec=action_spec,
+            sigma_init=hp.sigma_a,
+            sigma_end=hp.sigma_a,
+            annealing_num_steps=1,
+            device=self.device,
+        )
+        self.exploration_policy = TensorDictSequential(self.actor, self.exploration)
+        # fused Adam: one kernel per step instead of a dozen elementwise passes
+        self.actor_optimizer = torch.optim.Adam(
+            list(self.loss.actor_network_params.values(True, True)), lr=hp.lr, fused=True
+        )
+        self.critic_optimizer = torch.optim.Adam(
+            list(self.loss.qvalue_network_params.values(True, True)), lr=hp.lr, fused=True
+        )
+        self.batch_size = hp.batch_size
+        self.num_updates = 0
+
+    @property
+    def optimizers(self) -> tuple[torch.optim.Optimizer, torch.optim.Optimizer]:
+        return self.actor_optimizer, self.critic_optimizer
+
+    def update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
+        """One gradient step on ``batch``; returns detached loss tensors (no host sync)."""
+        loss_qvalue, info = self.loss.value_loss(batch)
+        self.critic_optimizer.zero_grad(set_to_none=True)
+        loss_qvalue.backward()
+        self.critic_optimizer.step()
+        self.num_updates += 1
+        metrics = {"loss_qvalue": loss_qvalue.detach(), "q_mean": info["pred_value"].mean()}
+        if self.num_updates % self.hp.policy_delay == 0:
+            loss_actor, _ = self.loss.actor_loss(batch)
+            self.actor_optimizer.zero_grad(set_to_none=True)
+            loss_actor.backward()
+            self.actor_optimizer.step()
+            self.target_updater.step()
+            metrics["loss_actor"] = loss_actor.detach()
+        return metrics
+
+    def state_dict(self) -> dict:
+        """Networks (online and target), optimisers and counters: all tensors and numbers."""
+        return {
+            "loss": self.loss.state_dict(),
+            "actor_optimizer": self.actor_optimizer.state_dict(),
+            "critic_optimizer": self.critic_optimizer.state_dict(),
+            "num_updates": self.num_updates,
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        self.loss.load_state_dict(state["loss"])
+        self.actor_optimizer.load_state_dict(state["actor_optimizer"])
+        self.critic_optimizer.load_state_dict(state["critic_optimizer"])
+        self.num_updates = int(state["num_updates"])

@@ -1,0 +1,338 @@
+"""The typed configuration of a run, and the checks that turn bad input into one clear line.
+
+Hydra composes ``conf/*.yaml`` into a plain mapping; ``load_train_config`` converts it into
+these dataclasses, checking every type and value. Builders downstream take typed arguments
+from them, never the whole config. Every field is documented where it is declared.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, TypeVar
+
+TERRAINS = ("normal", "hardcore")
+SAMPLERS = ("uniform", "fade")
+SCHEDULE_KINDS = ("constant", "linear", "cosine")
+SCHEDULED_PARAMS = ("lr", "tau", "sigma_a", "sigma_t", "min_reward", "batch_size")
+LOGGERS = ("csv", "none", "wandb", "tensorboard")
+
+
+class ConfigError(ValueError):
+    """A bad configuration value; the message is one line naming the key, value and rule."""
+
+
+@dataclass
+class RecipeConfig:
+    """One row of the paper's section 2 table: where a scheduled run starts and ends.
+
+    Only ``schedule=linear|cosine|paper`` read it (they copy these values into the agent and
+    the schedule); an unscheduled run ignores it.
+    """
+
+    lr: float = 0.000526  # learning rate at the start ...
+    lr_end: float = 0.00001  # ... and at the end of its schedule
+    tau: float = 0.25
+    tau_end: float = 0.05
+    sigma_a: float = 0.18
+    sigma_a_end: float = 0.05
+    sigma_t: float = 0.2
+    sigma_t_end: float = 0.2
+    batch_size: int = 100
+    batch_size_end: int = 512  # the table's "min" batch size of 512 is where it grows to
+    batch_size_kind: str = "cosine"  # the paper: cosine on normal, linear on hardcore
+    min_reward: float = -8.0
+    min_reward_end: float = -100.0
+    horizon: int = 60  # t', episodes from the trigger to the end values (lr, batch size: 2 t')
+    stall_reward: float = 60.0  # a clipped return above this starts the schedules
+    buffer_size: int = 1_500_000
+
+
+@dataclass
+class EnvConfig:
+    terrain: str = "normal"  # normal | hardcore (BipedalWalker-v3 with hardcore=True)
+    # Rewards below this are raised to it (the -100 fall becomes min_reward). -100 is the
+    # lowest reward BipedalWalker gives, so -100 means no clipping at all.
+    min_reward: float = -100.0
+    recipe: RecipeConfig = field(default_factory=RecipeConfig)
+
+    def __post_init__(self) -> None:
+        _one_of("env.terrain", self.terrain, TERRAINS)
+        _at_most("env.min_reward", self.min_reward, 0.0)
+
+
+@dataclass
+class AgentConfig:
+    hidden_sizes: list[int] = field(default_factory=lambda: [400, 300])  # both nets, ReLU
+    lr: float = 3e-4  # Adam learning rate, actor and critics alike
+    # Soft update in the usual convention: target <- tau * online + (1 - tau) * target.
+    # (The paper writes it the other way round; its values read as this convention.)
+    tau: float = 0.05
+    gamma: float = 0.99  # discount
+    sigma_a: float = 0.1  # std of the Gaussian exploration noise added to actions
+    sigma_t: float = 0.2  # std of the target policy smoothing noise (TD3)
+    noise_clip: float = 0.5  # the smoothing noise is clipped to [-noise_clip, noise_clip]
+    policy_delay: int = 2  # actor and target networks update every policy_delay critic updates
+    batch_size: int = 100  # transitions per gradient update
+    updates_per_frame: float = 1.0  # update-to-data ratio: gradient updates per env step
+    learning_starts: int = 100  # env steps collected before the first update
+    # Before each of the first N episodes the actor is redrawn with Xavier weights and zero
+    # biases (paper section 1.5 uses 5), so the buffer starts with varied behaviour.
+    random_init_episodes: int = 0
+
+    def __post_init__(self) -> None:
+        if not self.hidden_sizes or any(h <= 0 for h in self.hidden_sizes):
+            raise ConfigError(
+                f"agent.hidden_sizes={self.hidden_sizes}: must be a non-empty list of "
+                "positive layer widths, e.g. [400,300]"
+            )
+        _positive("agent.lr", self.lr)
+        _in_unit_interval("agent.tau", self.tau)
+        _in_unit_interval("agent.gamma", self.gamma)
+        _at_least("agent.sigma_a", self.sigma_a, 0.0)
+        _at_least("agent.sigma_t", self.sigma_t, 0.0)
+        _at_least("agent.noise_clip", self.noise_clip, 0.0)
+        _at_least("agent.policy_delay", self.policy_delay, 1)
+        _at_least("agent.batch_size", self.batch_size, 1)
+        _positive("agent.updates_per_frame", self.updates_per_frame)
+        _at_least("agent.learning_starts", self.learning_starts, 0)
+        _at_least("agent.random_init_episodes", self.random_init_episodes, 0)
+
+
+@dataclass
+class ReplayConfig:
+    sampler: str = "uniform"  # uniform (TorchRL RandomSampler) | fade (walker_rl FadeSampler)
+    capacity: int = 1_000_000  # transitions kept; the oldest are overwritten
+    fade: float = 7.0  # FadeSampler strength: weight of age rank i is tanh(fade (i/N)^2)
+
+    def __post_init__(self) -> None:
+        _one_of("replay.sampler", self.sampler, SAMPLERS)
+        _at_least("replay.capacity", self.capacity, 1)
+        _positive("replay.fade", self.fade)
+
+
+@dataclass
+class ParamSchedule:
+    """How one parameter changes: from the agent's value at t = 0 to ``end`` at ``horizon``."""
+
+    kind: str = "constant"  # constant | linear | cosine
+    end: float | None = None  # value from t = horizon on; None keeps the start value
+    horizon_scale: float = 1.0  # this parameter's horizon in units of schedule.horizon
+
+
+@dataclass
+class ScheduleConfig:
+    name: str = "none"  # which conf/schedule file made this (for logs only)
+    stall_reward: float = 60.0  # first episode with clipped return above this starts the clock
+    horizon: int = 60  # t', in episodes
+    lr: ParamSchedule = field(default_factory=ParamSchedule)
+    tau: ParamSchedule = field(default_factory=ParamSchedule)
+    sigma_a: ParamSchedule = field(default_factory=ParamSchedule)
+    sigma_t: ParamSchedule = field(default_factory=ParamSchedule)
+    min_reward: ParamSchedule = field(default_factory=ParamSchedule)
+    batch_size: ParamSchedule = field(default_factory=ParamSchedule)
+
+    def __post_init__(self) -> None:
+        _at_least("schedule.horizon", self.horizon, 1)
+        for name in SCHEDULED_PARAMS:
+            param: ParamSchedule = getattr(self, name)
+            _one_of(f"schedule.{name}.kind", param.kind, SCHEDULE_KINDS)
+            _positive(f"schedule.{name}.horizon_scale", param.horizon_scale)
+
+    def active(self) -> dict[str, ParamSchedule]:
+        """The parameters that really change (kind not constant)."""
+        return {
+            n: getattr(self, n) for n in SCHEDULED_PARAMS if getattr(self, n).kind != "constant"
+        }
+
+
+@dataclass
+class LoggerConfig:
+    backend: str = "csv"  # csv | none | wandb | tensorboard: where per-update metrics go
+    update_every: int = 1000  # log losses and Q estimates every this many gradient updates
+
+    def __post_init__(self) -> None:
+        _one_of("logger.backend", self.backend, LOGGERS)
+        _at_least("logger.update_every", self.update_every, 1)
+
+
+@dataclass
+class CheckpointConfig:
+    every_episodes: int = 10  # write checkpoints/last.pt every this many episodes (and at the end)
+
+    def __post_init__(self) -> None:
+        _at_least("checkpoint.every_episodes", self.every_episodes, 1)
+
+
+@dataclass
+class TrainConfig:
+    seed: int = 0
+    device: str = "auto"  # auto (CUDA when present) | cpu | cuda | cuda:N
+    threads: int = 1  # torch.set_num_threads; 1 is fastest for these small nets on a CPU
+    total_frames: int = 2_000_000  # the run ends at whichever of these comes first
+    total_episodes: int | None = None
+    frames_per_batch: int = 1  # env steps per collector batch; updates follow each batch
+    progress: bool = True  # tqdm progress bar on stderr
+    env: EnvConfig = field(default_factory=EnvConfig)
+    agent: AgentConfig = field(default_factory=AgentConfig)
+    replay: ReplayConfig = field(default_factory=ReplayConfig)
+    schedule: ScheduleConfig = field(default_factory=ScheduleConfig)
+    logger: LoggerConfig = field(default_factory=LoggerConfig)
+    checkpoint: CheckpointConfig = field(default_factory=CheckpointConfig)
+    target_avg10: float | None = None  # stop once the 10-episode average reaches this
+    experiment: str | None = None  # name of the conf/experiment file, for logs only
+
+    def __post_init__(self) -> None:
+        _at_least("total_frames", self.total_frames, 1)
+        if self.total_episodes is not None:
+            _at_least("total_episodes", self.total_episodes, 1)
+        _at_least("threads", self.threads, 1)
+        _at_least("frames_per_batch", self.frames_per_batch, 1)
+        check_device(self.device)
+        if self.agent.batch_size > self.replay.capacity:
+            raise ConfigError(
+                f"agent.batch_size={self.agent.batch_size}: must not exceed "
+                f"replay.capacity={self.replay.capacity}"
+            )
+        batch_end = self.schedule.batch_size.end
+        if batch_end is not None and batch_end > self.replay.capacity:
+            raise ConfigError(
+                f"schedule.batch_size.end={batch_end}: must not exceed "
+                f"replay.capacity={self.replay.capacity}"
+            )
+        end_checks = {
+            "lr": _positive,
+            "tau": _in_unit_interval,
+            "sigma_a": lambda key, value: _at_least(key, value, 0.0),
+            "sigma_t": lambda key, value: _at_least(key, value, 0.0),
+            "min_reward": lambda key, value: _at_most(key, value, 0.0),
+            "batch_size": lambda key, value: _at_least(key, value, 1),
+        }
+        for name, check in end_checks.items():
+            end = getattr(self.schedule, name).end
+            if end is not None:
+                check(f"schedule.{name}.end", end)
+
+
+def check_device(device: str) -> None:
+    """Rejects devices that do not exist here (``cuda`` without CUDA, a bad name)."""
+    import torch
+
+    if device in ("auto", "cpu"):
+        return
+    if device == "cuda" or device.startswith("cuda:"):
+        if not torch.cuda.is_available():
+            raise ConfigError(f"device={device}: CUDA is not available here; use auto or cpu")
+        index = device.partition(":")[2]
+        if index and (not index.isdigit() or int(index) >= torch.cuda.device_count()):
+            raise ConfigError(
+                f"device={device}: no such GPU; have {torch.cuda.device_count()} (cuda:0..)"
+            )
+        return
+    raise ConfigError(f"device={device}: must be auto, cpu, cuda or cuda:N")
+
+
+def resolve_device(device: str) -> str:
+    import torch
+
+    if device == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    return device
+
+
+# ---- checks -------------------------------------------------------------------------------
+
+
+def _one_of(key: str, value: Any, allowed: tuple[str, ...]) -> None:
+    if value not in allowed:
+        raise ConfigError(f"{key}={value}: must be one of {', '.join(allowed)}")
+
+
+def _positive(key: str, value: float) -> None:
+    if not (value > 0 and math.isfinite(value)):
+        raise ConfigError(f"{key}={value}: must be a finite number > 0")
+
+
+def _at_least(key: str, value: float, bound: float) -> None:
+    if not (value >= bound and math.isfinite(value)):
+        raise ConfigError(f"{key}={value}: must be >= {bound}")
+
+
+def _at_most(key: str, value: float, bound: float) -> None:
+    if not (value <= bound and math.isfinite(value)):
+        raise ConfigError(f"{key}={value}: must be <= {bound}")
+
+
+def _in_unit_interval(key: str, value: float) -> None:
+    if not 0.0 < value <= 1.0:
+        raise ConfigError(f"{key}={value}: must be in (0, 1]")
+
+
+# ---- typed conversion from Hydra's mapping ------------------------------------------------
+
+T = TypeVar("T")
+
+
+def from_mapping(cls: type[T], data: Mapping[str, Any], prefix: str = "") -> T:
+    """Builds dataclass ``cls`` from ``data``, checking keys and types; raises ConfigError."""
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise ConfigError(
+            f"{prefix}{unknown[0]}: unknown key; allowed under {prefix or 'the top level'}: "
+            f"{', '.join(sorted(names))}"
+        )
+    kwargs = {name: _convert(hints[name], data[name], f"{prefix}{name}") for name in data}
+    return cls(**kwargs)
+
+
+def _convert(hint: Any, value: Any, key: str) -> Any:
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        options = [a for a in typing.get_args(hint) if a is not type(None)]
+        if value is None:
+            return None
+        return _convert(options[0], value, key)
+    if dataclasses.is_dataclass(hint):
+        if not isinstance(value, Mapping):
+            raise ConfigError(f"{key}={value}: must be a group of keys, not a single value")
+        return from_mapping(hint, value, prefix=f"{key}.")
+    if origin is list:
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{key}={value}: must be a list, e.g. [400,300]")
+        (item,) = typing.get_args(hint)
+        return [_convert(item, v, f"{key}[{i}]") for i, v in enumerate(value)]
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{key}={value}: must be true or false")
+        return value
+    if hint is int:
+        if isinstance(value, bool) or not (
+            isinstance(value, int) or (isinstance(value, float) and value.is_integer())
+        ):
+            raise ConfigError(f"{key}={value}: must be an integer")
+        return int(value)
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{key}={value}: must be a number")
+        return float(value)
+    if hint is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{key}={value}: must be a string")
+        return value
+    raise TypeError(f"unsupported config type {hint} for {key}")
+
+
+def load_train_config(data: Mapping[str, Any]) -> TrainConfig:
+    """The typed, checked training config from Hydra's resolved mapping."""
+    try:
+        return from_mapping(TrainConfig, data)
+    except ConfigError:
+        raise
+    except (TypeError, ValueError) as error:  # a check inside a nested __post_init__
+        raise ConfigError(str(error)) from error

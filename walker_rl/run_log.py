@@ -1,0 +1,166 @@
+"""What a run records: ``episodes.csv`` (one row per episode), ``summary.json``, and metrics.
+
+``episodes.csv`` and ``summary.json`` are the run's own record and are always written; the
+``logger`` setting only chooses where the per-update metrics stream goes (``updates.csv`` for
+``csv``, nowhere for ``none``).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+from collections import deque
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+SOLVED_RETURN = 300.0  # BipedalWalker's "solved" threshold
+
+EPISODE_COLUMNS = (
+    "episode",  # 1-based episode number
+    "frames",  # env steps taken so far, this episode included
+    "return",  # raw return: the environment's own reward, summed
+    "clipped_return",  # the return the agent learned from (after MinRewardClip)
+    "length",  # steps in the episode
+    "fell",  # 1 when the episode ended with the -100 fall
+    "avg10",  # mean raw return of the last 10 episodes (fewer at the start)
+    "avg100",
+    "wall_time",  # seconds since the run started
+    "schedule_t",  # episodes since the stall-reward trigger (0 before it)
+    "lr",  # the scheduled values in force during the episode
+    "tau",
+    "sigma_a",
+    "sigma_t",
+    "min_reward",
+    "batch_size",
+)
+
+
+@dataclass
+class Summary:
+    """What ``summary.json`` holds."""
+
+    episodes: int = 0
+    frames: int = 0
+    updates: int = 0
+    best_avg10: float | None = None
+    first_episode_avg10_300: int | None = None  # first episode whose 10-episode average >= 300
+    frames_to_avg10_300: int | None = None
+    seconds_to_avg10_300: float | None = None
+    trigger_episode: int | None = None
+    wall_time: float = 0.0
+    fps: float = 0.0
+    status: str = "running"  # running | finished | interrupted | failed
+
+
+@dataclass
+class EpisodeTracker:
+    """Running averages and the best/first-300 bookkeeping over finished episodes."""
+
+    last10: deque = field(default_factory=lambda: deque(maxlen=10))
+    last100: deque = field(default_factory=lambda: deque(maxlen=100))
+
+    def add(self, raw_return: float) -> tuple[float, float]:
+        self.last10.append(raw_return)
+        self.last100.append(raw_return)
+        return self.avg10, _mean(self.last100)
+
+    @property
+    def avg10(self) -> float:
+        return _mean(self.last10) if self.last10 else -math.inf
+
+
+def _mean(values: deque) -> float:
+    return math.fsum(values) / len(values)
+
+
+class MetricSink(Protocol):
+    def log(self, metrics: dict[str, float], step: int) -> None: ...
+    def close(self) -> None: ...
+
+
+class NullSink:
+    """``logger=none``: per-update metrics go nowhere."""
+
+    def log(self, metrics: dict[str, float], step: int) -> None:
+        return
+
+    def close(self) -> None:
+        return
+
+
+class CsvSink:
+    """``logger=csv``: per-update metrics as rows of ``updates.csv``, flushed as written."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self._file = None
+        self._writer: csv.DictWriter | None = None
+
+    def log(self, metrics: dict[str, float], step: int) -> None:
+        row = {"update": step, **metrics}
+        if self._writer is None:
+            new = not self.path.exists()
+            self._file = open(self.path, "a", newline="")  # noqa: SIM115 - kept open on purpose
+            self._writer = csv.DictWriter(self._file, fieldnames=list(row), extrasaction="ignore")
+            if new:
+                self._writer.writeheader()
+        self._writer.writerow(row)
+        self._file.flush()
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+
+
+def make_metric_sink(backend: str, run_dir: Path) -> MetricSink:
+    if backend == "csv":
+        return CsvSink(run_dir / "updates.csv")
+    if backend == "none":
+        return NullSink()
+    raise ValueError(f"logger={backend}: not available in this version; use csv or none")
+
+
+class EpisodeLog:
+    """Appends rows to ``episodes.csv``, one per finished episode, flushed at once."""
+
+    def __init__(self, path: Path) -> None:
+        new = not path.exists() or path.stat().st_size == 0
+        self._file = open(path, "a", newline="")  # noqa: SIM115 - kept open on purpose
+        self._writer = csv.DictWriter(self._file, fieldnames=EPISODE_COLUMNS)
+        if new:
+            self._writer.writeheader()
+            self._file.flush()
+
+    def write(self, row: dict[str, Any]) -> None:
+        self._writer.writerow({k: _fmt(row[k]) for k in EPISODE_COLUMNS})
+        self._file.flush()
+
+    def close(self) -> None:
+        self._file.close()
+
+
+def _fmt(value: Any) -> Any:
+    if isinstance(value, bool):
+        return int(value)
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return value
+
+
+def write_json_atomic(path: Path, data: dict[str, Any]) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(data, indent=2) + "\n")
+    os.replace(tmp, path)
+
+
+def write_summary(path: Path, summary: Summary) -> None:
+    write_json_atomic(path, asdict(summary))
+
+
+def read_episodes(path: str | Path) -> list[dict[str, float]]:
+    """``episodes.csv`` as a list of rows with numeric values."""
+    with open(path, newline="") as file:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(file)]

@@ -1,0 +1,241 @@
+"""The training loop: collect, store, update, and the end-of-episode hooks.
+
+Read top to bottom, ``train`` is the whole algorithm: a TorchRL ``Collector`` steps the env
+with the noisy actor, each batch goes into the replay buffer, TD3 updates follow (one per
+env step by default), and every finished episode is logged, fed to the schedule trigger,
+re-initialises the actor while ``random_init_episodes`` last, and may write checkpoints.
+"""
+
+from __future__ import annotations
+
+import random
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+from torchrl.collectors import Collector
+from tqdm import tqdm
+
+from walker_rl.agent import TD3Agent, TD3Hyperparameters
+from walker_rl.checkpoint import save_checkpoint
+from walker_rl.config import TrainConfig, resolve_device
+from walker_rl.envs import (
+    CLIPPED_RETURN,
+    FALL_REWARD,
+    RAW_RETURN,
+    RAW_REWARD,
+    make_env,
+    reward_clip_of,
+)
+from walker_rl.knobs import make_knobs, read_knobs
+from walker_rl.networks import xavier_reinit_
+from walker_rl.replay import make_replay_buffer
+from walker_rl.run_log import (
+    SOLVED_RETURN,
+    EpisodeLog,
+    EpisodeTracker,
+    Summary,
+    make_metric_sink,
+    write_summary,
+)
+from walker_rl.schedules import build_schedule_hook
+
+# What TD3 needs from a transition; the rest of a collector batch is not stored.
+STORED_KEYS = (
+    "observation",
+    "action",
+    ("next", "observation"),
+    ("next", "reward"),
+    ("next", "done"),
+    ("next", "terminated"),
+)
+
+
+@dataclass(frozen=True)
+class FinishedEpisode:
+    raw_return: float
+    clipped_return: float
+    length: int
+    fell: bool
+    frame: int  # index of the episode's last step within the collector batch
+
+
+def finished_episodes(batch: TensorDictBase) -> list[FinishedEpisode]:
+    """The episodes that end inside a collector batch, in order."""
+    nxt = batch["next"]
+    ends = nxt["done"].reshape(-1).nonzero().reshape(-1).tolist()
+    if not ends:
+        return []
+    raw_returns = nxt[RAW_RETURN].reshape(-1)
+    clipped_returns = nxt[CLIPPED_RETURN].reshape(-1)
+    lengths = nxt["step_count"].reshape(-1)
+    fell = nxt["terminated"].reshape(-1) & (nxt[RAW_REWARD].reshape(-1) <= FALL_REWARD)
+    return [
+        FinishedEpisode(
+            raw_return=float(raw_returns[i]),
+            clipped_return=float(clipped_returns[i]),
+            length=int(lengths[i]),
+            fell=bool(fell[i]),
+            frame=i,
+        )
+        for i in ends
+    ]
+
+
+def seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+def hyperparameters(cfg: TrainConfig) -> TD3Hyperparameters:
+    a = cfg.agent
+    return TD3Hyperparameters(
+        hidden_sizes=tuple(a.hidden_sizes),
+        lr=a.lr,
+        tau=a.tau,
+        gamma=a.gamma,
+        sigma_a=a.sigma_a,
+        sigma_t=a.sigma_t,
+        noise_clip=a.noise_clip,
+        policy_delay=a.policy_delay,
+        batch_size=a.batch_size,
+    )
+
+
+def _should_stop(cfg: TrainConfig, frames: int, episodes: int, tracker: EpisodeTracker) -> bool:
+    if frames >= cfg.total_frames:
+        return True
+    if cfg.total_episodes is not None and episodes >= cfg.total_episodes:
+        return True
+    return cfg.target_avg10 is not None and tracker.avg10 >= cfg.target_avg10
+
+
+def train(cfg: TrainConfig, run_dir: str | Path) -> Summary:
+    """Trains TD3 as ``cfg`` says, writing everything into ``run_dir``; returns the summary."""
+    run_dir = Path(run_dir)
+    (run_dir / "checkpoints").mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(cfg.threads)
+    seed_everything(cfg.seed)
+    device = resolve_device(cfg.device)
+
+    env = make_env(cfg.env.terrain, seed=cfg.seed, min_reward=cfg.env.min_reward, device="cpu")
+    clip = reward_clip_of(env)
+    observation_size = env.observation_spec["observation"].shape[-1]
+    agent = TD3Agent(observation_size, env.action_spec, hyperparameters(cfg), device=device)
+    buffer = make_replay_buffer(cfg.replay.capacity, cfg.replay.sampler, cfg.replay.fade, device)
+    knobs = make_knobs(agent, clip)
+    schedule = build_schedule_hook(cfg.schedule, read_knobs(agent, clip), knobs)
+    collector = Collector(
+        env,
+        agent.exploration_policy,
+        frames_per_batch=cfg.frames_per_batch,
+        total_frames=-1,
+        env_device="cpu",
+        policy_device=device,
+        storing_device=device,
+    )
+
+    episode_log = EpisodeLog(run_dir / "episodes.csv")
+    metrics = make_metric_sink(cfg.logger.backend, run_dir)
+    tracker = EpisodeTracker()
+    summary = Summary()
+    config_dict = asdict(cfg)
+
+    def checkpoint_state() -> dict:
+        return {
+            "config": config_dict,
+            "observation_size": observation_size,
+            "action_size": env.action_spec.shape[-1],
+            "agent": agent.state_dict(),
+            "schedule": schedule.state_dict(),
+            "knobs": read_knobs(agent, clip),
+            "summary": asdict(summary),
+        }
+
+    if cfg.agent.random_init_episodes > 0:
+        xavier_reinit_(agent.actor)
+    frames = 0
+    update_credit = 0.0
+    start = time.perf_counter()
+    progress = tqdm(total=cfg.total_frames, unit="frame", disable=not cfg.progress, mininterval=1)
+    try:
+        for batch in collector:
+            buffer.extend(batch.select(*STORED_KEYS))
+            frames += batch.numel()
+            progress.update(batch.numel())
+
+            if len(buffer) >= max(cfg.agent.learning_starts, agent.batch_size):
+                update_credit += batch.numel() * cfg.agent.updates_per_frame
+                while update_credit >= 1.0:
+                    update_credit -= 1.0
+                    losses = agent.update(buffer.sample(agent.batch_size))
+                    if agent.num_updates % cfg.logger.update_every == 0:
+                        metrics.log({k: float(v) for k, v in losses.items()}, agent.num_updates)
+
+            for episode in finished_episodes(batch):
+                summary.episodes += 1
+                n = summary.episodes
+                episode_frames = frames - batch.numel() + episode.frame + 1
+                avg10, avg100 = tracker.add(episode.raw_return)
+                wall_time = time.perf_counter() - start
+                episode_log.write(
+                    {
+                        "episode": n,
+                        "frames": episode_frames,
+                        "return": episode.raw_return,
+                        "clipped_return": episode.clipped_return,
+                        "length": episode.length,
+                        "fell": episode.fell,
+                        "avg10": avg10,
+                        "avg100": avg100,
+                        "wall_time": wall_time,
+                        "schedule_t": schedule.trigger.t(n - 1),
+                        **read_knobs(agent, clip),
+                    }
+                )
+                schedule.on_episode_end(n, episode.clipped_return)
+                summary.trigger_episode = schedule.trigger.fired_at
+                if n < cfg.agent.random_init_episodes:
+                    xavier_reinit_(agent.actor)
+
+                summary.frames, summary.updates = frames, agent.num_updates
+                summary.wall_time = wall_time
+                summary.fps = frames / max(wall_time, 1e-9)
+                if n >= 1 and (summary.best_avg10 is None or avg10 > summary.best_avg10):
+                    summary.best_avg10 = avg10
+                    save_checkpoint(run_dir / "checkpoints" / "best.pt", checkpoint_state())
+                if summary.first_episode_avg10_300 is None and avg10 >= SOLVED_RETURN:
+                    summary.first_episode_avg10_300 = n
+                    summary.frames_to_avg10_300 = episode_frames
+                    summary.seconds_to_avg10_300 = wall_time
+                if n % cfg.checkpoint.every_episodes == 0:
+                    save_checkpoint(run_dir / "checkpoints" / "last.pt", checkpoint_state())
+                write_summary(run_dir / "summary.json", summary)
+                progress.set_postfix(
+                    ep=n,
+                    ret=f"{episode.raw_return:.0f}",
+                    avg10=f"{avg10:.0f}",
+                    fps=f"{summary.fps:.0f}",
+                    refresh=False,
+                )
+
+            if _should_stop(cfg, frames, summary.episodes, tracker):
+                break
+        summary.status = "finished"
+    finally:
+        wall_time = time.perf_counter() - start
+        summary.frames, summary.updates, summary.wall_time = frames, agent.num_updates, wall_time
+        summary.fps = frames / max(wall_time, 1e-9)
+        if summary.status == "running":
+            summary.status = "failed"
+        save_checkpoint(run_dir / "checkpoints" / "last.pt", checkpoint_state())
+        write_summary(run_dir / "summary.json", summary)
+        progress.close()
+        episode_log.close()
+        metrics.close()
+        collector.shutdown()
+    return summary
