@@ -7,20 +7,22 @@ import sys
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from walker_rl.config import ConfigError, load_train_config
+from walker_rl.config import ConfigError, load_train_config, register_defaults
+
+register_defaults()
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="config")
 def main(cfg: DictConfig) -> float | None:
     from hydra.core.hydra_config import HydraConfig
 
-    from walker_rl.training import train
-
     try:
         config = load_train_config(OmegaConf.to_container(cfg, resolve=True))
     except ConfigError as error:
         print(f"error: {error}", file=sys.stderr)
         sys.exit(2)
+    from walker_rl.training import train
+
     run_dir = HydraConfig.get().runtime.output_dir
     with open(f"{run_dir}/config.yaml", "w") as file:
         file.write(OmegaConf.to_yaml(cfg, resolve=True))

@@ -247,6 +247,11 @@ def resolve_device(device: str) -> str:
 # ---- checks -------------------------------------------------------------------------------
 
 
+def _show(value: Any) -> str:
+    """A number as a user would type it: 0.0 -> 0, 1e-05 stays 1e-05."""
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
 def _one_of(key: str, value: Any, allowed: tuple[str, ...]) -> None:
     if value not in allowed:
         raise ConfigError(f"{key}={value}: must be one of {', '.join(allowed)}")
@@ -254,22 +259,22 @@ def _one_of(key: str, value: Any, allowed: tuple[str, ...]) -> None:
 
 def _positive(key: str, value: float) -> None:
     if not (value > 0 and math.isfinite(value)):
-        raise ConfigError(f"{key}={value}: must be a finite number > 0")
+        raise ConfigError(f"{key}={_show(value)}: must be a finite number > 0")
 
 
 def _at_least(key: str, value: float, bound: float) -> None:
     if not (value >= bound and math.isfinite(value)):
-        raise ConfigError(f"{key}={value}: must be >= {bound}")
+        raise ConfigError(f"{key}={_show(value)}: must be >= {_show(bound)}")
 
 
 def _at_most(key: str, value: float, bound: float) -> None:
     if not (value <= bound and math.isfinite(value)):
-        raise ConfigError(f"{key}={value}: must be <= {bound}")
+        raise ConfigError(f"{key}={_show(value)}: must be <= {_show(bound)}")
 
 
 def _in_unit_interval(key: str, value: float) -> None:
     if not 0.0 < value <= 1.0:
-        raise ConfigError(f"{key}={value}: must be in (0, 1]")
+        raise ConfigError(f"{key}={_show(value)}: must be in (0, 1]")
 
 
 # ---- typed conversion from Hydra's mapping ------------------------------------------------
@@ -336,3 +341,16 @@ def load_train_config(data: Mapping[str, Any]) -> TrainConfig:
         raise
     except (TypeError, ValueError) as error:  # a check inside a nested __post_init__
         raise ConfigError(str(error)) from error
+
+
+def register_defaults(name: str = "train_defaults") -> None:
+    """Makes every TrainConfig default a Hydra config named ``name`` (the base of config.yaml).
+
+    Stored as a plain mapping, so Hydra knows every key (any can be overridden from the
+    command line) while the type and value checks stay here, with one-line messages.
+    """
+    from hydra.core.config_store import ConfigStore
+    from omegaconf import OmegaConf
+
+    defaults = OmegaConf.to_container(OmegaConf.structured(TrainConfig))
+    ConfigStore.instance().store(name=name, node=defaults)

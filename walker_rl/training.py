@@ -137,6 +137,7 @@ def train(cfg: TrainConfig, run_dir: str | Path) -> Summary:
         env_device="cpu",
         policy_device=device,
         storing_device=device,
+        auto_register_policy_transforms=False,  # the actor needs no env transform
     )
 
     episode_log = EpisodeLog(run_dir / "episodes.csv")

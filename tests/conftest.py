@@ -1,0 +1,41 @@
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+os.environ.setdefault("WANDB_MODE", "offline")
+torch.set_num_threads(1)
+
+ROOT = Path(__file__).resolve().parent.parent
+
+# Small networks and a few hundred frames: enough to exercise every path of a real run.
+TINY = [
+    "agent.hidden_sizes=[32,32]",
+    "agent.learning_starts=50",
+    "total_frames=300",
+    "progress=false",
+    "checkpoint.every_episodes=1",
+]
+
+
+def run_train(*overrides: str, run_dir: Path, check: bool = True) -> subprocess.CompletedProcess:
+    """``python train.py`` in a subprocess, as a user runs it, writing into ``run_dir``."""
+    result = subprocess.run(
+        [sys.executable, "train.py", *overrides, f"hydra.run.dir={run_dir}"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    if check and result.returncode != 0:
+        raise AssertionError(f"train.py failed ({result.returncode}):\n{result.stderr[-3000:]}")
+    return result
+
+
+@pytest.fixture
+def tiny() -> list[str]:
+    return list(TINY)

@@ -1,0 +1,120 @@
+"""The TD3 parts: network shapes, Xavier re-initialisation, policy delay, bootstrapping."""
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.collectors import Collector
+from torchrl.objectives import TD3Loss
+
+from walker_rl.agent import TD3Agent, TD3Hyperparameters
+from walker_rl.envs import make_env
+from walker_rl.networks import xavier_reinit_
+from walker_rl.training import STORED_KEYS
+
+HP = TD3Hyperparameters(hidden_sizes=(32, 24))
+
+
+@pytest.fixture
+def env():
+    return make_env("normal", seed=0)
+
+
+@pytest.fixture
+def batch(env):
+    agent = TD3Agent(24, env.action_spec, HP)
+    with torch.no_grad():
+        return env.rollout(256, agent.exploration_policy, break_when_any_done=False).select(
+            *STORED_KEYS
+        )
+
+
+def test_actor_and_critics_have_the_configured_shape(env):
+    agent = TD3Agent(24, env.action_spec, HP)
+    linears = [m for m in agent.actor.modules() if isinstance(m, torch.nn.Linear)]
+    assert [(m.in_features, m.out_features) for m in linears] == [(24, 32), (32, 24), (24, 4)]
+    assert isinstance(agent.loss, TD3Loss) and agent.loss.num_qvalue_nets == 2
+    out = agent.actor(TensorDict({"observation": torch.randn(5, 24) * 100}, [5]))
+    assert out["action"].abs().max() <= 1.0  # tanh output
+
+
+def test_twin_critics_start_different(env):
+    params = TD3Agent(24, env.action_spec, HP).loss.qvalue_network_params
+    first = params.flatten_keys().values()
+    assert any(not torch.equal(p[0], p[1]) for p in first)
+
+
+def test_xavier_reinit_redraws_weights_and_zeroes_biases(env):
+    agent = TD3Agent(24, env.action_spec, HP)
+    before = [p.clone() for p in agent.actor.parameters()]
+    with torch.no_grad():
+        for p in agent.actor.parameters():
+            p.add_(1.0)
+    xavier_reinit_(agent.actor)
+    for module in agent.actor.modules():
+        if isinstance(module, torch.nn.Linear):
+            assert torch.all(module.bias == 0)
+            bound = (6 / (module.in_features + module.out_features)) ** 0.5
+            assert module.weight.abs().max() <= bound
+    assert not any(torch.equal(a, b) for a, b in zip(before, agent.actor.parameters()))
+
+
+def test_collector_acts_with_the_reinitialised_weights(env):
+    """The collector must use the agent's actor itself, not a copy of it."""
+    agent = TD3Agent(24, env.action_spec, HP)
+    agent.exploration.sigma.fill_(0.0)
+    collector = Collector(
+        env,
+        agent.exploration_policy,
+        frames_per_batch=4,
+        total_frames=-1,
+        auto_register_policy_transforms=False,
+    )
+    batches = iter(collector)
+    first = next(batches)
+    with torch.no_grad():
+        for p in agent.actor.parameters():
+            p.zero_()
+    second = next(batches)
+    collector.shutdown()
+    assert first["action"].abs().sum() > 0
+    assert torch.all(second["action"] == 0)  # tanh(0): the zeroed weights were used
+
+
+def test_policy_delay_updates_the_actor_every_second_step(env, batch):
+    agent = TD3Agent(24, env.action_spec, HP)
+    actor_before = [p.clone() for p in agent.actor.parameters()]
+    target_before = agent.loss.target_actor_network_params.clone()
+    critic_before = agent.loss.qvalue_network_params.clone()
+    first = agent.update(batch)
+    assert "loss_actor" not in first
+    assert all(torch.equal(a, b) for a, b in zip(actor_before, agent.actor.parameters()))
+    assert (agent.loss.target_actor_network_params == target_before).all()
+    assert not (agent.loss.qvalue_network_params == critic_before).all()
+    second = agent.update(batch)
+    assert "loss_actor" in second
+    assert not all(torch.equal(a, b) for a, b in zip(actor_before, agent.actor.parameters()))
+    assert not (agent.loss.target_actor_network_params == target_before).all()
+
+
+def test_soft_update_moves_targets_by_tau(env, batch):
+    agent = TD3Agent(24, env.action_spec, TD3Hyperparameters(hidden_sizes=(8,), tau=0.25))
+    target = agent.loss.target_qvalue_network_params.clone()
+    agent.update(batch)
+    agent.update(batch)  # second update: actor step, then the soft update
+    online = agent.loss.qvalue_network_params
+    expected = target.apply(lambda t, o: 0.75 * t + 0.25 * o, online)
+    got = agent.loss.target_qvalue_network_params
+    for key, value in expected.items(True, True):
+        assert torch.allclose(got[key], value, atol=1e-6), key
+
+
+def test_truncation_bootstraps_and_a_fall_does_not(env, batch):
+    """TD0 target = r + gamma * (1 - terminated) * Q': a time limit is not the end of value."""
+    agent = TD3Agent(24, env.action_spec, HP)
+    agent.loss.policy_noise = 0.0
+    sample = batch[:2].clone()
+    sample["next", "reward"] = torch.zeros(2, 1)
+    sample["next", "done"] = torch.ones(2, 1, dtype=torch.bool)
+    sample["next", "terminated"] = torch.tensor([[False], [True]])  # truncated, then a fall
+    target = agent.loss.value_loss(sample)[1]["target_value"]
+    assert target[0] != 0 and target[1] == 0

@@ -1,0 +1,159 @@
+"""Schedule values, the stall-reward trigger, and the hook turning the live objects' knobs."""
+
+import math
+import pickle
+
+import pytest
+import torch
+
+from walker_rl.agent import TD3Agent, TD3Hyperparameters
+from walker_rl.config import ParamSchedule, ScheduleConfig
+from walker_rl.envs import make_env, reward_clip_of
+from walker_rl.knobs import make_knobs, read_knobs
+from walker_rl.schedules import (
+    ConstantSchedule,
+    CosineSchedule,
+    LinearSchedule,
+    StallTrigger,
+    build_schedule_hook,
+    make_schedule,
+)
+
+
+@pytest.mark.parametrize(
+    "cls,halfway", [(LinearSchedule, 0.5 * (0.25 + 0.05)), (CosineSchedule, 0.5 * (0.25 + 0.05))]
+)
+def test_values_at_0_half_horizon_and_beyond(cls, halfway):
+    schedule = cls(start=0.25, end=0.05, horizon=60)
+    assert schedule(0) == pytest.approx(0.25)
+    assert schedule(30) == pytest.approx(halfway)
+    assert schedule(60) == pytest.approx(0.05)
+    assert schedule(61) == schedule(1000) == pytest.approx(0.05)
+
+
+def test_linear_and_cosine_follow_the_papers_formulas():
+    x_max, x_min, horizon = 0.000526, 0.00001, 120
+    linear = LinearSchedule(x_max, x_min, horizon)
+    cosine = CosineSchedule(x_max, x_min, horizon)
+    for t in (10, 40, 90):
+        assert linear(t) == pytest.approx(x_min + (x_max - x_min) * (1 - t / horizon))
+        assert cosine(t) == pytest.approx(
+            x_min + 0.5 * (x_max - x_min) * (1 + math.cos(t / horizon * math.pi))
+        )
+    # cosine stays near the start longer, then falls faster
+    assert cosine(10) > linear(10) and cosine(110) < linear(110)
+
+
+def test_schedules_can_grow():
+    batch = CosineSchedule(start=100, end=512, horizon=120)
+    assert batch(0) == 100 and batch(120) == 512 and 100 < batch(60) < 512
+
+
+@pytest.mark.parametrize(
+    "schedule", [LinearSchedule(1, 0, 5), CosineSchedule(1, 0, 5), ConstantSchedule(3.0)]
+)
+def test_schedules_pickle(schedule):
+    assert pickle.loads(pickle.dumps(schedule))(2) == schedule(2)
+
+
+@pytest.mark.parametrize("horizon", [0, -5])
+def test_bad_horizon_is_refused(horizon):
+    with pytest.raises(ValueError, match=f"horizon={horizon}"):
+        LinearSchedule(1.0, 0.0, horizon)
+
+
+def test_unknown_kind_is_refused():
+    with pytest.raises(ValueError, match="'exponential'"):
+        make_schedule("exponential", 1.0, 0.0, 10)
+
+
+def test_trigger_fires_once_on_the_first_clipped_return_above_stall():
+    trigger = StallTrigger(stall_reward=60.0)
+    for episode, clipped in enumerate([-20, 59.9, 60.0, -50], start=1):
+        trigger.observe(episode, clipped)
+        assert trigger.t(episode) == 0
+    trigger.observe(5, 61.0)
+    trigger.observe(6, 300.0)
+    assert trigger.fired_at == 5
+    assert [trigger.t(e) for e in (5, 6, 9)] == [0, 1, 4]
+
+
+@pytest.fixture
+def live():
+    env = make_env("normal", seed=0, min_reward=-8.0)
+    agent = TD3Agent(
+        24,
+        env.action_spec,
+        TD3Hyperparameters(hidden_sizes=(16, 16), lr=0.000526, tau=0.25, sigma_a=0.18),
+    )
+    return agent, reward_clip_of(env)
+
+
+def every_param_linear() -> ScheduleConfig:
+    ends = {
+        "lr": 1e-5,
+        "tau": 0.05,
+        "sigma_a": 0.05,
+        "sigma_t": 0.1,
+        "min_reward": -100.0,
+        "batch_size": 512,
+    }
+    return ScheduleConfig(
+        stall_reward=60.0,
+        horizon=10,
+        **{name: ParamSchedule(kind="linear", end=end) for name, end in ends.items()},
+    )
+
+
+def test_hook_changes_every_live_object(live):
+    agent, clip = live
+    hook = build_schedule_hook(
+        every_param_linear(), read_knobs(agent, clip), make_knobs(agent, clip)
+    )
+    for episode in range(1, 4):  # before the trigger every value holds its start
+        hook.on_episode_end(episode, clipped_return=10.0)
+    assert read_knobs(agent, clip) == pytest.approx(
+        {
+            "lr": 0.000526,
+            "tau": 0.25,
+            "sigma_a": 0.18,
+            "sigma_t": 0.2,
+            "min_reward": -8.0,
+            "batch_size": 100,
+        }
+    )
+    hook.on_episode_end(4, clipped_return=80.0)  # trigger: t = 0
+    hook.on_episode_end(9, clipped_return=0.0)  # t = 5, halfway
+    assert agent.actor_optimizer.param_groups[0]["lr"] == pytest.approx((0.000526 + 1e-5) / 2)
+    assert agent.critic_optimizer.param_groups[0]["lr"] == pytest.approx((0.000526 + 1e-5) / 2)
+    assert agent.target_updater.eps == pytest.approx(1 - 0.15)
+    assert agent.exploration.sigma.item() == pytest.approx(0.115)
+    assert agent.loss.policy_noise == pytest.approx(0.15)
+    assert clip.min_reward == pytest.approx(-54.0)
+    assert agent.batch_size == 306
+    hook.on_episode_end(40, clipped_return=0.0)  # past the horizon: end values
+    assert agent.batch_size == 512 and clip.min_reward == -100.0
+
+
+def test_scheduled_target_noise_reaches_the_loss(live):
+    """TD3Loss reads policy_noise at each value_loss: zero noise makes targets repeatable."""
+    agent, clip = live
+    env = make_env("normal", seed=0)
+    with torch.no_grad():
+        batch = env.rollout(64, agent.exploration_policy, break_when_any_done=False)
+    make_knobs(agent, clip)["sigma_t"](0.0)
+    targets = [agent.loss.value_loss(batch)[1]["target_value"] for _ in range(2)]
+    assert torch.equal(*targets)
+    make_knobs(agent, clip)["sigma_t"](0.5)
+    targets = [agent.loss.value_loss(batch)[1]["target_value"] for _ in range(2)]
+    assert not torch.equal(*targets)
+
+
+def test_hook_state_survives_a_reload(live):
+    agent, clip = live
+    knobs = make_knobs(agent, clip)
+    hook = build_schedule_hook(every_param_linear(), read_knobs(agent, clip), knobs)
+    hook.on_episode_end(3, clipped_return=100.0)
+    fresh = build_schedule_hook(every_param_linear(), read_knobs(agent, clip), knobs)
+    fresh.load_state_dict(pickle.loads(pickle.dumps(hook.state_dict())))
+    assert fresh.trigger.fired_at == 3 and fresh.values(8) == hook.values(8)
