@@ -55,7 +55,7 @@ def test_xavier_reinit_redraws_weights_and_zeroes_biases(env):
             assert torch.all(module.bias == 0)
             bound = (6 / (module.in_features + module.out_features)) ** 0.5
             assert module.weight.abs().max() <= bound
-    assert not any(torch.equal(a, b) for a, b in zip(before, agent.actor.parameters()))
+    assert not any(torch.equal(a, b) for a, b in zip(before, agent.actor.parameters(), strict=True))
 
 
 def test_collector_acts_with_the_reinitialised_weights(env):
@@ -85,14 +85,19 @@ def test_policy_delay_updates_the_actor_every_second_step(env, batch):
     actor_before = [p.clone() for p in agent.actor.parameters()]
     target_before = agent.loss.target_actor_network_params.clone()
     critic_before = agent.loss.qvalue_network_params.clone()
+
+    def actor_unchanged():
+        pairs = zip(actor_before, agent.actor.parameters(), strict=True)
+        return all(torch.equal(a, b) for a, b in pairs)
+
     first = agent.update(batch)
     assert "loss_actor" not in first
-    assert all(torch.equal(a, b) for a, b in zip(actor_before, agent.actor.parameters()))
+    assert actor_unchanged()
     assert (agent.loss.target_actor_network_params == target_before).all()
     assert not (agent.loss.qvalue_network_params == critic_before).all()
     second = agent.update(batch)
     assert "loss_actor" in second
-    assert not all(torch.equal(a, b) for a, b in zip(actor_before, agent.actor.parameters()))
+    assert not actor_unchanged()
     assert not (agent.loss.target_actor_network_params == target_before).all()
 
 
