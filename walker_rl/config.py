@@ -218,6 +218,35 @@ class TrainConfig:
                 check(f"schedule.{name}.end", end)
 
 
+VIDEO_FORMATS = ("mp4", "gif")
+
+
+@dataclass
+class EvalConfig:
+    checkpoint: str | None = None  # a .pt file, or a run directory (its checkpoints/best.pt)
+    episodes: int = 100  # deterministic episodes (no exploration noise)
+    seed: int = 1000  # episode i runs with seed + i
+    env: str | None = None  # normal | hardcore; None: the terrain the agent was trained on
+    video: bool = False  # record the first video_episodes episodes
+    video_episodes: int = 1
+    video_format: str = "mp4"  # mp4 | gif
+    video_fps: int = 50  # BipedalWalker runs at 50 steps per second
+    device: str = "auto"
+    threads: int = 1
+
+    def __post_init__(self) -> None:
+        if not self.checkpoint:
+            raise ConfigError("checkpoint=None: give checkpoint=PATH (a .pt file or a run dir)")
+        _at_least("episodes", self.episodes, 1)
+        if self.env is not None:
+            _one_of("env", self.env, TERRAINS)
+        _at_least("video_episodes", self.video_episodes, 0)
+        _one_of("video_format", self.video_format, VIDEO_FORMATS)
+        _at_least("video_fps", self.video_fps, 1)
+        _at_least("threads", self.threads, 1)
+        check_device(self.device)
+
+
 def check_device(device: str) -> None:
     """Rejects devices that do not exist here (``cuda`` without CUDA, a bad name)."""
     import torch
@@ -335,16 +364,22 @@ def _convert(hint: Any, value: Any, key: str) -> Any:
 
 def load_train_config(data: Mapping[str, Any]) -> TrainConfig:
     """The typed, checked training config from Hydra's resolved mapping."""
+    return load_config(TrainConfig, data)
+
+
+def load_config(cls: type[T], data: Mapping[str, Any]) -> T:
+    """``cls`` (TrainConfig or EvalConfig) from Hydra's mapping; bad input -> ConfigError."""
     try:
-        return from_mapping(TrainConfig, data)
+        return from_mapping(cls, data)
     except ConfigError:
         raise
     except (TypeError, ValueError) as error:  # a check inside a nested __post_init__
         raise ConfigError(str(error)) from error
 
 
-def register_defaults(name: str = "train_defaults") -> None:
-    """Makes every TrainConfig default a Hydra config named ``name`` (the base of config.yaml).
+def register_defaults() -> None:
+    """Makes the TrainConfig and EvalConfig defaults the Hydra configs ``train_defaults`` and
+    ``eval_defaults``, the bases of ``conf/config.yaml`` and ``conf/eval.yaml``.
 
     Stored as a plain mapping, so Hydra knows every key (any can be overridden from the
     command line) while the type and value checks stay here, with one-line messages.
@@ -352,5 +387,6 @@ def register_defaults(name: str = "train_defaults") -> None:
     from hydra.core.config_store import ConfigStore
     from omegaconf import OmegaConf
 
-    defaults = OmegaConf.to_container(OmegaConf.structured(TrainConfig))
-    ConfigStore.instance().store(name=name, node=defaults)
+    store = ConfigStore.instance()
+    for name, cls in (("train_defaults", TrainConfig), ("eval_defaults", EvalConfig)):
+        store.store(name=name, node=OmegaConf.to_container(OmegaConf.structured(cls)))

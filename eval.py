@@ -1,0 +1,33 @@
+"""Score a trained walker: ``python eval.py checkpoint=RUN_DIR_OR_PT [episodes=100] [video=true]``."""
+
+from __future__ import annotations
+
+import sys
+
+import hydra
+from omegaconf import DictConfig, OmegaConf
+
+from walker_rl.config import ConfigError, EvalConfig, load_config, register_defaults
+
+register_defaults()
+
+
+@hydra.main(version_base="1.3", config_path="conf", config_name="eval")
+def main(cfg: DictConfig) -> float:
+    from hydra.core.hydra_config import HydraConfig
+
+    from walker_rl.checkpoint import CheckpointError
+
+    try:
+        config = load_config(EvalConfig, OmegaConf.to_container(cfg, resolve=True))
+        from walker_rl.evaluation import evaluate
+
+        summary = evaluate(config, HydraConfig.get().runtime.output_dir)
+    except (ConfigError, CheckpointError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        sys.exit(2)
+    return summary["mean_return"]
+
+
+if __name__ == "__main__":
+    main()

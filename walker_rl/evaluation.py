@@ -1,0 +1,186 @@
+"""Scoring a trained actor: deterministic episodes, their statistics, and recorded videos."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tensordict.nn import TensorDictModule
+
+from walker_rl.checkpoint import CheckpointError, load_checkpoint
+from walker_rl.config import EvalConfig, resolve_device
+from walker_rl.envs import FALL_REWARD, RAW_RETURN, RAW_REWARD, make_env
+from walker_rl.networks import make_actor
+from walker_rl.run_log import SOLVED_RETURN, write_json_atomic
+
+MAX_STEPS = 1600  # BipedalWalker-v3's time limit
+SOLVED_WINDOW = 100  # Gym's criterion: average >= 300 over 100 consecutive episodes
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    seed: int
+    episode_return: float
+    length: int
+    fell: bool
+
+
+def resolve_checkpoint(path: str | Path) -> Path:
+    """A ``.pt`` file as is; a run directory gives its ``checkpoints/best.pt``."""
+    path = Path(path)
+    if path.is_dir():
+        best = path / "checkpoints" / "best.pt"
+        if not best.is_file():
+            raise CheckpointError(f"checkpoint {path}: a directory without checkpoints/best.pt")
+        return best
+    return path
+
+
+def actor_from_checkpoint(
+    state: dict[str, Any], device: str | torch.device = "cpu"
+) -> TensorDictModule:
+    """Rebuilds the actor from what the checkpoint records: sizes, layers and weights."""
+    try:
+        actor = make_actor(
+            state["observation_size"],
+            state["action_size"],
+            state["config"]["agent"]["hidden_sizes"],
+            device=device,
+        )
+        actor.load_state_dict(state["actor"])
+    except (KeyError, RuntimeError, TypeError) as error:
+        raise CheckpointError(f"checkpoint does not hold a usable actor ({error})") from None
+    return actor.eval()
+
+
+def load_actor(path: str | Path, device: str | torch.device = "cpu"):
+    """``(actor, checkpoint state)`` from a ``.pt`` file or a run directory."""
+    state = load_checkpoint(resolve_checkpoint(path), map_location=device)
+    return actor_from_checkpoint(state, device), state
+
+
+@torch.no_grad()
+def run_episodes(
+    actor: TensorDictModule,
+    terrain: str,
+    seeds: Sequence[int],
+    record: int = 0,
+) -> tuple[list[EpisodeResult], list[list[np.ndarray]]]:
+    """One episode per seed, acting without noise; RGB frames of the first ``record`` ones.
+
+    Episode ``i`` starts from ``env.set_seed(seeds[i])`` (TorchRL seeding: gymnasium's
+    ``reset(seed=s)`` followed by the episode's own ``reset()``).
+    """
+    results: list[EpisodeResult] = []
+    videos: list[list[np.ndarray]] = []
+    plain = make_env(terrain)
+    rendering = make_env(terrain, render=True) if record else None
+    for i, seed in enumerate(seeds):
+        env = rendering if i < record else plain
+        env.set_seed(int(seed))
+        frames: list[np.ndarray] = []
+        callback = (lambda e, _td: frames.append(e.base_env._env.render())) if i < record else None
+        rollout = env.rollout(MAX_STEPS, actor, break_when_any_done=True, callback=callback)
+        last = rollout["next"][-1]
+        results.append(
+            EpisodeResult(
+                seed=int(seed),
+                episode_return=float(last[RAW_RETURN]),
+                length=rollout.numel(),
+                fell=bool(last["terminated"]) and float(last[RAW_REWARD]) <= FALL_REWARD,
+            )
+        )
+        if i < record:
+            # the rollout's callback skips the final step; the env still shows it
+            frames.append(env.base_env._env.render())
+            videos.append(frames)
+    plain.close()
+    if rendering is not None:
+        rendering.close()
+    return results, videos
+
+
+def summarize(results: Sequence[EpisodeResult]) -> dict[str, Any]:
+    """Mean, std, min, max return, mean length, fractions reaching 300 and falling, solved."""
+    returns = np.array([r.episode_return for r in results], dtype=np.float64)
+    windows = (
+        np.convolve(returns, np.ones(SOLVED_WINDOW) / SOLVED_WINDOW, mode="valid")
+        if len(returns) >= SOLVED_WINDOW
+        else np.array([])
+    )
+    return {
+        "episodes": len(results),
+        "mean_return": float(returns.mean()),
+        "std_return": float(returns.std()),
+        "min_return": float(returns.min()),
+        "max_return": float(returns.max()),
+        "mean_length": float(np.mean([r.length for r in results])),
+        "fraction_300": float(np.mean(returns >= SOLVED_RETURN)),
+        "fraction_fell": float(np.mean([r.fell for r in results])),
+        "best_100_episode_average": float(windows.max()) if windows.size else None,
+        # Gym's "solved": an average >= 300 over 100 consecutive episodes
+        "solved": bool(windows.size and windows.max() >= SOLVED_RETURN),
+        "per_episode": [asdict(r) for r in results],
+    }
+
+
+def write_video(frames: Sequence[np.ndarray], path: str | Path, fps: int = 50) -> Path:
+    """Writes RGB frames to ``path``; the suffix (``.mp4`` or ``.gif``) picks the format."""
+    import imageio.v2 as imageio
+
+    path = Path(path)
+    if path.suffix == ".gif":
+        imageio.mimsave(path, list(frames), duration=1000 / fps, loop=0)
+    else:
+        with imageio.get_writer(path, fps=fps, macro_block_size=1) as writer:
+            for frame in frames:
+                writer.append_data(frame)
+    return path
+
+
+def format_table(summary: dict[str, Any]) -> str:
+    rows = [(k, v) for k, v in summary.items() if k != "per_episode"]
+    width = max(len(k) for k, _ in rows)
+    lines = []
+    for key, value in rows:
+        shown = f"{value:.2f}" if isinstance(value, float) and math.isfinite(value) else value
+        lines.append(f"{key:<{width}}  {shown}")
+    return "\n".join(lines)
+
+
+def evaluate(config: EvalConfig, output_dir: str | Path) -> dict[str, Any]:
+    """What ``eval.py`` does: score the checkpoint, print a table, write ``eval.json``."""
+    torch.set_num_threads(config.threads)
+    output_dir = Path(output_dir)
+    output_dir.mkdir(parents=True, exist_ok=True)
+    checkpoint = resolve_checkpoint(config.checkpoint)
+    actor, state = load_actor(checkpoint, resolve_device(config.device))
+    terrain = config.env or state["config"]["env"]["terrain"]
+    seeds = [config.seed + i for i in range(config.episodes)]
+    record = min(config.video_episodes, config.episodes) if config.video else 0
+    results, videos = run_episodes(actor, terrain, seeds, record=record)
+    summary = {
+        "checkpoint": str(checkpoint),
+        "trained_on": state["config"]["env"]["terrain"],
+        "terrain": terrain,
+        "seeds": [seeds[0], seeds[-1]],
+        **summarize(results),
+    }
+    summary["videos"] = [
+        str(
+            write_video(
+                frames, output_dir / f"episode_{seeds[i]}.{config.video_format}", config.video_fps
+            )
+        )
+        for i, frames in enumerate(videos)
+    ]
+    write_json_atomic(output_dir / "eval.json", summary)
+    print(f"{checkpoint} on {terrain}, seeds {seeds[0]}..{seeds[-1]}")
+    print(format_table({k: v for k, v in summary.items() if k not in ("seeds", "videos")}))
+    print(f"wrote {output_dir / 'eval.json'}")
+    return summary
