@@ -1,4 +1,4 @@
-"""Score a trained walker: ``python eval.py checkpoint=RUN_DIR_OR_PT [episodes=100] [video=true]``."""
+"""Score a trained walker: ``python eval.py checkpoint=RUN_DIR_OR_PT [episodes=100] ...``."""
 
 from __future__ import annotations
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -64,6 +65,10 @@ def load_actor(path: str | Path, device: str | torch.device = "cpu"):
     return actor_from_checkpoint(state, device), state
 
 
+def _grab_frame(frames: list[np.ndarray], env, _tensordict) -> None:
+    frames.append(env.base_env._env.render())
+
+
 @torch.no_grad()
 def run_episodes(
     actor: TensorDictModule,
@@ -84,7 +89,7 @@ def run_episodes(
         env = rendering if i < record else plain
         env.set_seed(int(seed))
         frames: list[np.ndarray] = []
-        callback = (lambda e, _td: frames.append(e.base_env._env.render())) if i < record else None
+        callback = partial(_grab_frame, frames) if i < record else None
         rollout = env.rollout(MAX_STEPS, actor, break_when_any_done=True, callback=callback)
         last = rollout["next"][-1]
         results.append(
