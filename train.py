@@ -11,22 +11,41 @@ from walker_rl.config import ConfigError, load_train_config, register_defaults
 
 register_defaults()
 
+EXIT_CODES = {"interrupted": 130, "failed": 1}
+
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="config")
 def main(cfg: DictConfig) -> float | None:
     from hydra.core.hydra_config import HydraConfig
 
+    from walker_rl.checkpoint import CheckpointError
+    from walker_rl.resume import refuse_existing_run, resume_run
+
+    hydra_config = HydraConfig.get()
+    run_dir = hydra_config.runtime.output_dir
     try:
         config = load_train_config(OmegaConf.to_container(cfg, resolve=True))
-    except ConfigError as error:
+        if config.resume:
+            config, checkpoint = resume_run(config.resume, hydra_config.overrides.task)
+        else:
+            checkpoint = None
+            refuse_existing_run(run_dir)
+    except (ConfigError, CheckpointError) as error:
         print(f"error: {error}", file=sys.stderr)
         sys.exit(2)
     from walker_rl.training import train
 
-    run_dir = HydraConfig.get().runtime.output_dir
-    with open(f"{run_dir}/config.yaml", "w") as file:
-        file.write(OmegaConf.to_yaml(cfg, resolve=True))
-    summary = train(config, run_dir)
+    if checkpoint is None:
+        with open(f"{run_dir}/config.yaml", "w") as file:
+            file.write(OmegaConf.to_yaml(cfg, resolve=True))
+    summary = train(config, run_dir, resume=checkpoint)
+    if summary.status != "finished":
+        print(
+            f"run {summary.status} after {summary.episodes} episodes, {summary.frames} frames; "
+            f"continue it with: python train.py resume={run_dir}",
+            file=sys.stderr,
+        )
+        sys.exit(EXIT_CODES.get(summary.status, 1))
     return summary.best_avg10
 
 

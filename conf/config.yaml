@@ -13,8 +13,9 @@ defaults:
   - override hydra/hydra_logging: none
 
 hydra:
-  run:
-    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${env.terrain}_s${seed}
+  run:  # resume=RUN_DIR continues in RUN_DIR itself
+    dir: ${first_of:${resume},outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${env.terrain}_s${seed}}
+  output_subdir: ${output_subdir:${resume},${now:%Y-%m-%d_%H-%M-%S}}
   sweep:
     dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
     subdir: ${hydra.job.num}

@@ -39,8 +39,7 @@ def gymnasium_returns(actor, seeds, hardcore=False):
     returns = []
     for seed in seeds:
         env = gym.make("BipedalWalker-v3", hardcore=hardcore)
-        env.reset(seed=seed)  # TorchRL's set_seed(seed) ...
-        obs, _ = env.reset()  # ... then the episode's own reset
+        obs, _ = env.reset(seed=seed)
         total, done = 0.0, False
         while not done:
             with torch.no_grad():

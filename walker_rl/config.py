@@ -163,6 +163,9 @@ class LoggerConfig:
 @dataclass
 class CheckpointConfig:
     every_episodes: int = 10  # write checkpoints/last.pt every this many episodes (and at the end)
+    # Also dump the replay buffer (checkpoints/buffer/) at the end of the run or on an
+    # interrupt, so that a resumed run continues with it; see the README for its cost.
+    save_buffer: bool = False
 
     def __post_init__(self) -> None:
         _at_least("checkpoint.every_episodes", self.every_episodes, 1)
@@ -184,6 +187,7 @@ class TrainConfig:
     logger: LoggerConfig = field(default_factory=LoggerConfig)
     checkpoint: CheckpointConfig = field(default_factory=CheckpointConfig)
     target_avg10: float | None = None  # stop once the 10-episode average reaches this
+    resume: str | None = None  # a run directory to continue (see walker_rl.resume)
     experiment: str | None = None  # name of the conf/experiment file, for logs only
 
     def __post_init__(self) -> None:
@@ -387,6 +391,18 @@ def register_defaults() -> None:
     from hydra.core.config_store import ConfigStore
     from omegaconf import OmegaConf
 
+    OmegaConf.register_new_resolver("first_of", _first_of, replace=True)
+    OmegaConf.register_new_resolver("output_subdir", _output_subdir, replace=True)
     store = ConfigStore.instance()
     for name, cls in (("train_defaults", TrainConfig), ("eval_defaults", EvalConfig)):
         store.store(name=name, node=OmegaConf.to_container(OmegaConf.structured(cls)))
+
+
+def _first_of(*values: Any) -> Any:
+    """``${first_of:a,b}``: the first value that is set (run dir: resume=DIR or a new one)."""
+    return next((v for v in values if v not in (None, "", "None", "null")), None)
+
+
+def _output_subdir(resume: Any, stamp: str) -> str:
+    """Where Hydra writes its own files: .hydra, or a new folder beside it when resuming."""
+    return ".hydra" if _first_of(resume) is None else f".hydra-resume-{stamp}"

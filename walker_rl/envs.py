@@ -2,8 +2,19 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from functools import partial
+
+import gymnasium as gym
 import torch
-from torchrl.envs import Compose, GymEnv, RenameTransform, RewardSum, StepCounter, TransformedEnv
+from torchrl.envs import (
+    Compose,
+    GymWrapper,
+    RenameTransform,
+    RewardSum,
+    StepCounter,
+    TransformedEnv,
+)
 
 from walker_rl.transforms import MinRewardClip
 
@@ -12,6 +23,36 @@ FALL_REWARD = -100.0  # what BipedalWalker gives when the hull touches the groun
 RAW_REWARD = "raw_reward"  # the environment's own reward, copied before clipping
 RAW_RETURN = "raw_return"  # running sum of RAW_REWARD over the episode
 CLIPPED_RETURN = "clipped_return"  # running sum of the clipped reward the agent learns from
+
+
+class SeedEachEpisode(gym.Wrapper):
+    """Starts every episode in a new env seeded ``base_seed + k`` (k counts resets).
+
+    BipedalWalker keeps its Box2D world from one episode to the next, so the same seed can
+    play out differently depending on the episodes before it. A new world per episode makes
+    each episode a function of its seed and actions alone: an evaluation seed means the same
+    episode wherever it runs, and a resumed run meets the same episodes as an uninterrupted
+    one. ``reset(seed=s)`` restarts the count at ``s``. Building the env costs about 3 ms.
+
+    Args:
+        make_env: builds a fresh gymnasium env (picklable, e.g. a ``functools.partial``).
+        base_seed: seed of the first episode.
+    """
+
+    def __init__(self, make_env: Callable[[], gym.Env], base_seed: int = 0) -> None:
+        super().__init__(make_env())
+        self._make_env = make_env
+        self.base_seed = base_seed
+        self.episodes = 0  # resets done since base_seed was set
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if seed is not None:
+            self.base_seed, self.episodes = int(seed), 0
+        self.env.close()
+        self.env = self._make_env()
+        result = self.env.reset(seed=self.base_seed + self.episodes, options=options)
+        self.episodes += 1
+        return result
 
 
 def make_env(
@@ -25,7 +66,8 @@ def make_env(
 
     Args:
         terrain: ``"normal"`` or ``"hardcore"`` (obstacles, stairs and pits).
-        seed: seeds the environment's RNG (terrain and start state) when given.
+        seed: seeds the environment: episode k starts from ``reset(seed=seed + k)`` (terrain
+            and start state), see ``SeedEachEpisode``.
         min_reward: the starting bound of the clip; ``-100`` leaves every reward as it is.
         device: where the env's tensors live.
         render: build the env with ``render_mode="rgb_array"`` so frames can be recorded.
@@ -33,7 +75,8 @@ def make_env(
     if terrain not in ("normal", "hardcore"):
         raise ValueError(f"terrain={terrain!r}: must be normal or hardcore")
     kwargs = {"render_mode": "rgb_array"} if render else {}
-    base = GymEnv(ENV_ID, hardcore=terrain == "hardcore", device=device, **kwargs)
+    gym_env = SeedEachEpisode(partial(gym.make, ENV_ID, hardcore=terrain == "hardcore", **kwargs))
+    base = GymWrapper(gym_env, device=device)
     env = TransformedEnv(
         base,
         Compose(
@@ -54,3 +97,13 @@ def reward_clip_of(env: TransformedEnv) -> MinRewardClip:
         if isinstance(transform, MinRewardClip):
             return transform
     raise LookupError("env has no MinRewardClip transform")
+
+
+def episode_seeder(env: TransformedEnv) -> SeedEachEpisode:
+    """The ``SeedEachEpisode`` wrapper inside ``env``."""
+    return env.base_env._env
+
+
+def render_frame(env: TransformedEnv):
+    """The current RGB frame of an env made with ``render=True``."""
+    return env.base_env._env.render()

@@ -15,7 +15,14 @@ from tensordict.nn import TensorDictModule
 
 from walker_rl.checkpoint import CheckpointError, load_checkpoint
 from walker_rl.config import EvalConfig, resolve_device
-from walker_rl.envs import FALL_REWARD, RAW_RETURN, RAW_REWARD, make_env
+from walker_rl.envs import (
+    FALL_REWARD,
+    RAW_RETURN,
+    RAW_REWARD,
+    episode_seeder,
+    make_env,
+    render_frame,
+)
 from walker_rl.networks import make_actor
 from walker_rl.run_log import SOLVED_RETURN, write_json_atomic
 
@@ -66,7 +73,7 @@ def load_actor(path: str | Path, device: str | torch.device = "cpu"):
 
 
 def _grab_frame(frames: list[np.ndarray], env, _tensordict) -> None:
-    frames.append(env.base_env._env.render())
+    frames.append(render_frame(env))
 
 
 @torch.no_grad()
@@ -78,8 +85,7 @@ def run_episodes(
 ) -> tuple[list[EpisodeResult], list[list[np.ndarray]]]:
     """One episode per seed, acting without noise; RGB frames of the first ``record`` ones.
 
-    Episode ``i`` starts from ``env.set_seed(seeds[i])`` (TorchRL seeding: gymnasium's
-    ``reset(seed=s)`` followed by the episode's own ``reset()``).
+    Episode ``i`` starts from gymnasium's ``reset(seed=seeds[i])``.
     """
     results: list[EpisodeResult] = []
     videos: list[list[np.ndarray]] = []
@@ -87,10 +93,18 @@ def run_episodes(
     rendering = make_env(terrain, render=True) if record else None
     for i, seed in enumerate(seeds):
         env = rendering if i < record else plain
-        env.set_seed(int(seed))
+        seeder = episode_seeder(env)
+        seeder.base_seed, seeder.episodes = int(seed), 0
         frames: list[np.ndarray] = []
         callback = partial(_grab_frame, frames) if i < record else None
-        rollout = env.rollout(MAX_STEPS, actor, break_when_any_done=True, callback=callback)
+        rollout = env.rollout(
+            MAX_STEPS,
+            actor,
+            tensordict=env.reset(),
+            auto_reset=False,
+            break_when_any_done=True,
+            callback=callback,
+        )
         last = rollout["next"][-1]
         results.append(
             EpisodeResult(
@@ -102,7 +116,7 @@ def run_episodes(
         )
         if i < record:
             # the rollout's callback skips the final step; the env still shows it
-            frames.append(env.base_env._env.render())
+            frames.append(render_frame(env))
             videos.append(frames)
     plain.close()
     if rendering is not None:

@@ -62,6 +62,10 @@ class EpisodeTracker:
     last10: deque = field(default_factory=lambda: deque(maxlen=10))
     last100: deque = field(default_factory=lambda: deque(maxlen=100))
 
+    def extend(self, raw_returns: list[float]) -> None:
+        for value in raw_returns:
+            self.add(value)
+
     def add(self, raw_return: float) -> tuple[float, float]:
         self.last10.append(raw_return)
         self.last100.append(raw_return)

@@ -9,6 +9,9 @@ re-initialises the actor while ``random_init_episodes`` last, and may write chec
 from __future__ import annotations
 
 import random
+import shutil
+import signal
+import threading
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -27,6 +30,7 @@ from walker_rl.envs import (
     FALL_REWARD,
     RAW_RETURN,
     RAW_REWARD,
+    episode_seeder,
     make_env,
     reward_clip_of,
 )
@@ -114,10 +118,57 @@ def _should_stop(cfg: TrainConfig, frames: int, episodes: int, tracker: EpisodeT
     return cfg.target_avg10 is not None and tracker.avg10 >= cfg.target_avg10
 
 
-def train(cfg: TrainConfig, run_dir: str | Path) -> Summary:
-    """Trains TD3 as ``cfg`` says, writing everything into ``run_dir``; returns the summary."""
+def rng_state() -> dict:
+    """Python, NumPy and torch RNG states as plain data (safe to save and load)."""
+    version, internal, gauss = random.getstate()
+    name, keys, pos, has_gauss, cached = np.random.get_state()
+    return {
+        "python": [version, list(internal), gauss],
+        "numpy": [name, torch.from_numpy(keys.astype(np.int64)), pos, has_gauss, cached],
+        "torch": torch.get_rng_state(),
+    }
+
+
+def set_rng_state(state: dict) -> None:
+    version, internal, gauss = state["python"]
+    random.setstate((version, tuple(internal), gauss))
+    name, keys, pos, has_gauss, cached = state["numpy"]
+    np.random.set_state((name, keys.numpy().astype(np.uint32), pos, has_gauss, cached))
+    torch.set_rng_state(state["torch"])
+
+
+class StopRequest:
+    """SIGINT/SIGTERM ask the loop to stop after the current step; a second SIGINT stops now."""
+
+    def __init__(self) -> None:
+        self.signal: str | None = None
+        self._previous: dict[int, object] = {}
+
+    def __enter__(self) -> StopRequest:
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum: int, _frame) -> None:
+        if self.signal is not None and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        self.signal = signal.Signals(signum).name
+
+    def __exit__(self, *exc) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+
+
+def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> Summary:
+    """Trains TD3 as ``cfg`` says, writing everything into ``run_dir``; returns the summary.
+
+    ``resume`` is a checkpoint of this run (``checkpoints/last.pt``): training continues
+    where it stopped, appending to the logs.
+    """
     run_dir = Path(run_dir)
-    (run_dir / "checkpoints").mkdir(parents=True, exist_ok=True)
+    checkpoints = run_dir / "checkpoints"
+    checkpoints.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(cfg.threads)
     seed_everything(cfg.seed)
     device = resolve_device(cfg.device)
@@ -129,6 +180,28 @@ def train(cfg: TrainConfig, run_dir: str | Path) -> Summary:
     buffer = make_replay_buffer(cfg.replay.capacity, cfg.replay.sampler, cfg.replay.fade, device)
     knobs = make_knobs(agent, clip)
     schedule = build_schedule_hook(cfg.schedule, read_knobs(agent, clip), knobs)
+    tracker = EpisodeTracker()
+    summary = Summary()
+    frames, update_credit = 0, 0.0
+
+    if resume is None:
+        if cfg.agent.random_init_episodes > 0:
+            xavier_reinit_(agent.actor)
+    else:
+        agent.load_state_dict(resume["agent"])
+        schedule.load_state_dict(resume["schedule"])
+        for name, value in resume["knobs"].items():
+            knobs[name](value)
+        summary = Summary(**resume["summary"])
+        summary.status = "running"
+        tracker.extend(resume["progress"]["recent_returns"])
+        frames = resume["progress"]["frames"]
+        update_credit = resume["progress"]["update_credit"]
+        # the next reset starts the episode the uninterrupted run would have played next
+        episode_seeder(env).episodes = summary.episodes + 1
+        if (checkpoints / "buffer").is_dir():
+            buffer.loads(checkpoints / "buffer")
+
     collector = Collector(
         env,
         agent.exploration_policy,
@@ -139,11 +212,11 @@ def train(cfg: TrainConfig, run_dir: str | Path) -> Summary:
         storing_device=device,
         auto_register_policy_transforms=False,  # the actor needs no env transform
     )
+    if resume is not None:
+        set_rng_state(resume["rng"])
 
     episode_log = EpisodeLog(run_dir / "episodes.csv")
     metrics = make_metric_sink(cfg.logger.backend, run_dir)
-    tracker = EpisodeTracker()
-    summary = Summary()
     config_dict = asdict(cfg)
 
     def checkpoint_state() -> dict:
@@ -156,88 +229,118 @@ def train(cfg: TrainConfig, run_dir: str | Path) -> Summary:
             "schedule": schedule.state_dict(),
             "knobs": read_knobs(agent, clip),
             "summary": asdict(summary),
+            "progress": {
+                "frames": frames,
+                "update_credit": update_credit,
+                "recent_returns": list(tracker.last100),
+            },
+            "rng": rng_state(),
         }
 
-    if cfg.agent.random_init_episodes > 0:
-        xavier_reinit_(agent.actor)
-    frames = 0
-    update_credit = 0.0
-    start = time.perf_counter()
-    progress = tqdm(total=cfg.total_frames, unit="frame", disable=not cfg.progress, mininterval=1)
-    try:
-        for batch in collector:
-            buffer.extend(batch.select(*STORED_KEYS))
-            frames += batch.numel()
-            progress.update(batch.numel())
+    start = time.perf_counter() - summary.wall_time
+    progress = tqdm(
+        total=cfg.total_frames,
+        initial=frames,
+        unit="frame",
+        disable=not cfg.progress,
+        mininterval=1,
+    )
+    with StopRequest() as stop:
+        try:
+            for batch in collector:
+                buffer.extend(batch.select(*STORED_KEYS))
+                frames += batch.numel()
+                progress.update(batch.numel())
 
-            if len(buffer) >= max(cfg.agent.learning_starts, agent.batch_size):
-                update_credit += batch.numel() * cfg.agent.updates_per_frame
-                while update_credit >= 1.0:
-                    update_credit -= 1.0
-                    losses = agent.update(buffer.sample(agent.batch_size))
-                    if agent.num_updates % cfg.logger.update_every == 0:
-                        metrics.log({k: float(v) for k, v in losses.items()}, agent.num_updates)
+                if len(buffer) >= max(cfg.agent.learning_starts, agent.batch_size):
+                    update_credit += batch.numel() * cfg.agent.updates_per_frame
+                    while update_credit >= 1.0:
+                        update_credit -= 1.0
+                        losses = agent.update(buffer.sample(agent.batch_size))
+                        if agent.num_updates % cfg.logger.update_every == 0:
+                            metrics.log({k: float(v) for k, v in losses.items()}, agent.num_updates)
 
-            for episode in finished_episodes(batch):
-                summary.episodes += 1
-                n = summary.episodes
-                episode_frames = frames - batch.numel() + episode.frame + 1
-                avg10, avg100 = tracker.add(episode.raw_return)
-                wall_time = time.perf_counter() - start
-                episode_log.write(
-                    {
-                        "episode": n,
-                        "frames": episode_frames,
-                        "return": episode.raw_return,
-                        "clipped_return": episode.clipped_return,
-                        "length": episode.length,
-                        "fell": episode.fell,
-                        "avg10": avg10,
-                        "avg100": avg100,
-                        "wall_time": wall_time,
-                        "schedule_t": schedule.trigger.t(n - 1),
-                        **read_knobs(agent, clip),
-                    }
-                )
-                schedule.on_episode_end(n, episode.clipped_return)
-                summary.trigger_episode = schedule.trigger.fired_at
-                if n < cfg.agent.random_init_episodes:
-                    xavier_reinit_(agent.actor)
+                for episode in finished_episodes(batch):
+                    summary.episodes += 1
+                    n = summary.episodes
+                    episode_frames = frames - batch.numel() + episode.frame + 1
+                    avg10, avg100 = tracker.add(episode.raw_return)
+                    wall_time = time.perf_counter() - start
+                    episode_log.write(
+                        {
+                            "episode": n,
+                            "frames": episode_frames,
+                            "return": episode.raw_return,
+                            "clipped_return": episode.clipped_return,
+                            "length": episode.length,
+                            "fell": episode.fell,
+                            "avg10": avg10,
+                            "avg100": avg100,
+                            "wall_time": wall_time,
+                            "schedule_t": schedule.trigger.t(n - 1),
+                            **read_knobs(agent, clip),
+                        }
+                    )
+                    schedule.on_episode_end(n, episode.clipped_return)
+                    summary.trigger_episode = schedule.trigger.fired_at
+                    if n < cfg.agent.random_init_episodes:
+                        xavier_reinit_(agent.actor)
 
-                summary.frames, summary.updates = frames, agent.num_updates
-                summary.wall_time = wall_time
-                summary.fps = frames / max(wall_time, 1e-9)
-                if n >= 1 and (summary.best_avg10 is None or avg10 > summary.best_avg10):
-                    summary.best_avg10 = avg10
-                    save_checkpoint(run_dir / "checkpoints" / "best.pt", checkpoint_state())
-                if summary.first_episode_avg10_300 is None and avg10 >= SOLVED_RETURN:
-                    summary.first_episode_avg10_300 = n
-                    summary.frames_to_avg10_300 = episode_frames
-                    summary.seconds_to_avg10_300 = wall_time
-                if n % cfg.checkpoint.every_episodes == 0:
-                    save_checkpoint(run_dir / "checkpoints" / "last.pt", checkpoint_state())
-                write_summary(run_dir / "summary.json", summary)
-                progress.set_postfix(
-                    ep=n,
-                    ret=f"{episode.raw_return:.0f}",
-                    avg10=f"{avg10:.0f}",
-                    fps=f"{summary.fps:.0f}",
-                    refresh=False,
-                )
+                    summary.frames, summary.updates = frames, agent.num_updates
+                    summary.wall_time = wall_time
+                    summary.fps = frames / max(wall_time, 1e-9)
+                    if summary.best_avg10 is None or avg10 > summary.best_avg10:
+                        summary.best_avg10 = avg10
+                        save_checkpoint(checkpoints / "best.pt", checkpoint_state())
+                    if summary.first_episode_avg10_300 is None and avg10 >= SOLVED_RETURN:
+                        summary.first_episode_avg10_300 = n
+                        summary.frames_to_avg10_300 = episode_frames
+                        summary.seconds_to_avg10_300 = wall_time
+                    if n % cfg.checkpoint.every_episodes == 0:
+                        save_checkpoint(checkpoints / "last.pt", checkpoint_state())
+                    write_summary(run_dir / "summary.json", summary)
+                    progress.set_postfix(
+                        ep=n,
+                        ret=f"{episode.raw_return:.0f}",
+                        avg10=f"{avg10:.0f}",
+                        fps=f"{summary.fps:.0f}",
+                        refresh=False,
+                    )
 
-            if _should_stop(cfg, frames, summary.episodes, tracker):
-                break
-        summary.status = "finished"
-    finally:
-        wall_time = time.perf_counter() - start
-        summary.frames, summary.updates, summary.wall_time = frames, agent.num_updates, wall_time
-        summary.fps = frames / max(wall_time, 1e-9)
-        if summary.status == "running":
-            summary.status = "failed"
-        save_checkpoint(run_dir / "checkpoints" / "last.pt", checkpoint_state())
-        write_summary(run_dir / "summary.json", summary)
-        progress.close()
-        episode_log.close()
-        metrics.close()
-        collector.shutdown()
+                if stop.signal is not None:
+                    summary.status = "interrupted"
+                    break
+                if _should_stop(cfg, frames, summary.episodes, tracker):
+                    summary.status = "finished"
+                    break
+        finally:
+            wall_time = time.perf_counter() - start
+            summary.frames, summary.updates, summary.wall_time = (
+                frames,
+                agent.num_updates,
+                wall_time,
+            )
+            summary.fps = frames / max(wall_time, 1e-9)
+            if summary.status == "running":
+                summary.status = "failed"
+            save_checkpoint(checkpoints / "last.pt", checkpoint_state())
+            if cfg.checkpoint.save_buffer:
+                save_buffer(buffer, checkpoints / "buffer")
+            write_summary(run_dir / "summary.json", summary)
+            progress.close()
+            episode_log.close()
+            metrics.close()
+            collector.shutdown()
     return summary
+
+
+def save_buffer(buffer, path: Path) -> None:
+    """Dumps the replay buffer beside the checkpoints, replacing the old dump only when done."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    buffer.dumps(tmp)
+    old = path.with_name(f".{path.name}.old")
+    if path.exists():
+        path.rename(old)
+    tmp.rename(path)
+    shutil.rmtree(old, ignore_errors=True)

@@ -1,0 +1,146 @@
+"""Resume continues a run exactly; interrupts keep what was recorded; runs are never clobbered."""
+
+import csv
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import torch
+from conftest import ROOT, TINY, run_train
+
+from walker_rl.checkpoint import load_checkpoint
+
+SMALL = [
+    *TINY,
+    "total_frames=5000",
+    "checkpoint.save_buffer=true",
+    "schedule=linear",
+    "schedule.stall_reward=-200",
+    "schedule.horizon=3",
+]
+
+
+def episodes(run_dir):
+    with open(run_dir / "episodes.csv", newline="") as file:
+        return list(csv.DictReader(file))
+
+
+def test_resume_reaches_the_state_of_an_uninterrupted_run(tmp_path):
+    whole, split = tmp_path / "whole", tmp_path / "split"
+    run_train(*SMALL, "total_episodes=4", run_dir=whole)
+    run_train(*SMALL, "total_episodes=2", run_dir=split)
+    result = subprocess.run(
+        [sys.executable, "train.py", f"resume={split}", "total_episodes=4"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr
+    a = load_checkpoint(whole / "checkpoints" / "last.pt")
+    b = load_checkpoint(split / "checkpoints" / "last.pt")
+    assert a["summary"]["episodes"] == b["summary"]["episodes"] == 4
+    assert a["progress"]["frames"] == b["progress"]["frames"]
+    assert a["agent"]["num_updates"] == b["agent"]["num_updates"]
+    assert a["knobs"] == b["knobs"] and a["schedule"] == b["schedule"]
+    assert a["knobs"]["tau"] != 0.25  # the schedule really moved
+    for key, value in a["agent"]["loss"].items():  # online and target networks
+        assert torch.equal(value, b["agent"]["loss"][key]), key
+    for name in ("actor_optimizer", "critic_optimizer"):
+        for i, moments in a["agent"][name]["state"].items():
+            for key, value in moments.items():
+                assert torch.equal(value, b["agent"][name]["state"][i][key]), (name, key)
+    rows_a, rows_b = episodes(whole), episodes(split)
+    assert [r["episode"] for r in rows_b] == ["1", "2", "3", "4"]  # appended, still counting
+    assert [r["return"] for r in rows_a] == [r["return"] for r in rows_b]
+
+
+@pytest.mark.parametrize(
+    "override,message",
+    [
+        ("agent.lr=0.1", "agent.lr=0.1 differs"),
+        ("env=hardcore", "env=hardcore differs"),
+        ("total_episodes=1", "already has"),
+    ],
+)
+def test_resume_refuses_a_different_run(override, message, tmp_path):
+    run_train(*TINY, "total_episodes=1", "total_frames=5000", run_dir=tmp_path)
+    before = (tmp_path / "episodes.csv").read_text()
+    result = subprocess.run(
+        [sys.executable, "train.py", f"resume={tmp_path}", override],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 2 and message in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert (tmp_path / "episodes.csv").read_text() == before
+
+
+def test_resume_of_a_missing_directory_is_refused(tmp_path):
+    result = subprocess.run(
+        [sys.executable, "train.py", f"resume={tmp_path / 'nothing'}"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 2 and "nothing to resume" in result.stderr
+
+
+def test_a_new_run_refuses_to_clobber_an_old_one(tmp_path):
+    run_train(*TINY, "total_episodes=1", "total_frames=5000", run_dir=tmp_path)
+    before = (tmp_path / "episodes.csv").read_text()
+    result = run_train(*TINY, run_dir=tmp_path, check=False)
+    assert result.returncode == 2 and "already holds a run" in result.stderr
+    assert (tmp_path / "episodes.csv").read_text() == before
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_signal_mid_run_keeps_everything_and_resume_continues(sig, tmp_path):
+    process = subprocess.Popen(
+        [sys.executable, "train.py", *TINY, "total_frames=100000", f"hydra.run.dir={tmp_path}"],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.time() + 120
+    while time.time() < deadline and len(episodes_or_empty(tmp_path)) < 2:
+        time.sleep(0.5)
+    process.send_signal(sig)
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 130
+    assert f"python train.py resume={tmp_path}" in stderr
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["status"] == "interrupted"
+    rows = episodes(tmp_path)
+    assert len(rows) == summary["episodes"] >= 2
+    state = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
+    assert state["summary"]["episodes"] == len(rows)
+    frames = state["progress"]["frames"]
+    result = subprocess.run(
+        [sys.executable, "train.py", f"resume={tmp_path}", f"total_frames={frames + 300}"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr
+    assert load_checkpoint(tmp_path / "checkpoints" / "last.pt")["progress"]["frames"] == (
+        frames + 300
+    )
+    new_rows = episodes(tmp_path)
+    assert new_rows[: len(rows)] == rows
+    assert [int(r["episode"]) for r in new_rows] == list(range(1, len(new_rows) + 1))
+
+
+def episodes_or_empty(run_dir):
+    try:
+        return episodes(run_dir)
+    except FileNotFoundError:
+        return []
