@@ -1,0 +1,53 @@
+"""Time and disk of ``checkpoint.save_buffer=true``: dump and reload a full replay buffer.
+
+    python scripts/measure_buffer_dump.py [--items 1000000] [--dir /tmp/walker-buffer]
+
+Fills a buffer with transitions of BipedalWalker's shapes (the keys train.py stores), then
+times ``dumps`` and ``loads`` as the training loop calls them and reports the size on disk.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import time
+from pathlib import Path
+
+import torch
+from tensordict import TensorDict
+
+from walker_rl.replay import make_replay_buffer
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--items", type=int, default=1_000_000)
+    parser.add_argument("--dir", default="/tmp/walker-buffer")
+    args = parser.parse_args()
+    n, path = args.items, Path(args.dir)
+    shutil.rmtree(path, ignore_errors=True)
+    buffer = make_replay_buffer(n, "fade")
+    chunk = 100_000
+    for start in range(0, n, chunk):
+        size = min(chunk, n - start)
+        buffer.extend(TensorDict({
+            "observation": torch.randn(size, 24), "action": torch.rand(size, 4),
+            "next": {"observation": torch.randn(size, 24), "reward": torch.randn(size, 1),
+                     "done": torch.zeros(size, 1, dtype=torch.bool),
+                     "terminated": torch.zeros(size, 1, dtype=torch.bool)},
+        }, batch_size=[size]))
+    t0 = time.perf_counter()
+    buffer.dumps(path)
+    dump_s = time.perf_counter() - t0
+    disk = sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
+    fresh = make_replay_buffer(n, "fade")
+    t0 = time.perf_counter()
+    fresh.loads(path)
+    load_s = time.perf_counter() - t0
+    assert len(fresh) == n
+    print(f"items={n} dump_s={dump_s:.2f} load_s={load_s:.2f} disk_MB={disk / 1e6:.0f}")
+    shutil.rmtree(path, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
