@@ -30,12 +30,21 @@ def main() -> None:
     chunk = 100_000
     for start in range(0, n, chunk):
         size = min(chunk, n - start)
-        buffer.extend(TensorDict({
-            "observation": torch.randn(size, 24), "action": torch.rand(size, 4),
-            "next": {"observation": torch.randn(size, 24), "reward": torch.randn(size, 1),
-                     "done": torch.zeros(size, 1, dtype=torch.bool),
-                     "terminated": torch.zeros(size, 1, dtype=torch.bool)},
-        }, batch_size=[size]))
+        buffer.extend(
+            TensorDict(
+                {
+                    "observation": torch.randn(size, 24),
+                    "action": torch.rand(size, 4),
+                    "next": {
+                        "observation": torch.randn(size, 24),
+                        "reward": torch.randn(size, 1),
+                        "done": torch.zeros(size, 1, dtype=torch.bool),
+                        "terminated": torch.zeros(size, 1, dtype=torch.bool),
+                    },
+                },
+                batch_size=[size],
+            )
+        )
     t0 = time.perf_counter()
     buffer.dumps(path)
     dump_s = time.perf_counter() - t0

@@ -60,7 +60,13 @@ def actor_from_checkpoint(
             state["config"]["agent"]["hidden_sizes"],
             device=device,
         )
-        actor.load_state_dict(state["actor"])
+        prefix = "actor_network_params."  # TD3Loss holds the online actor's weights
+        weights = {
+            key[len(prefix) :]: value
+            for key, value in state["agent"]["loss"].items()
+            if key.startswith(prefix)
+        }
+        actor.load_state_dict(weights)
     except (KeyError, RuntimeError, TypeError) as error:
         raise CheckpointError(f"checkpoint does not hold a usable actor ({error})") from None
     return actor.eval()

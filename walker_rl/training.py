@@ -224,7 +224,6 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
             "config": config_dict,
             "observation_size": observation_size,
             "action_size": env.action_spec.shape[-1],
-            "actor": agent.actor.state_dict(),
             "agent": agent.state_dict(),
             "schedule": schedule.state_dict(),
             "knobs": read_knobs(agent, clip),
