@@ -33,12 +33,16 @@ def main(cfg: DictConfig) -> float | None:
     except (ConfigError, CheckpointError) as error:
         print(f"error: {error}", file=sys.stderr)
         sys.exit(2)
-    from walker_rl.training import train
+    from walker_rl.training import NonFiniteError, train
 
     if checkpoint is None:
         with open(f"{run_dir}/config.yaml", "w") as file:
             file.write(OmegaConf.to_yaml(cfg, resolve=True))
-    summary = train(config, run_dir, resume=checkpoint)
+    try:
+        summary = train(config, run_dir, resume=checkpoint)
+    except NonFiniteError as error:
+        print(f"error: {error}", file=sys.stderr)
+        sys.exit(3)
     if summary.status != "finished":
         print(
             f"run {summary.status} after {summary.episodes} episodes, {summary.frames} frames; "

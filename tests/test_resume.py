@@ -144,3 +144,36 @@ def episodes_or_empty(run_dir):
         return episodes(run_dir)
     except FileNotFoundError:
         return []
+
+
+def test_absurd_learning_rate_stops_with_a_clear_error(tmp_path):
+    result = run_train(*TINY, "total_frames=3000", "agent.lr=1e30", run_dir=tmp_path, check=False)
+    assert result.returncode == 3
+    (line,) = [x for x in result.stderr.splitlines() if x.startswith("error:")]
+    assert "non-finite loss_qvalue" in line and "at episode" in line and ", frame 101" in line
+    assert json.loads((tmp_path / "summary.json").read_text())["status"] == "failed"
+
+
+def test_injected_nan_keeps_the_last_finite_checkpoints(tmp_path, monkeypatch):
+    from walker_rl.agent import TD3Agent
+    from walker_rl.compose import compose_train_config
+    from walker_rl.training import NonFiniteError, train
+
+    real_update = TD3Agent.update
+
+    def faulty_update(self, batch):
+        losses = real_update(self, batch)
+        if self.num_updates == 250:  # after several episodes were checkpointed
+            with torch.no_grad():
+                next(self.loss.parameters()).fill_(float("nan"))
+            losses["q_mean"] = torch.tensor(float("nan"))
+        return losses
+
+    monkeypatch.setattr(TD3Agent, "update", faulty_update)
+    with pytest.raises(NonFiniteError, match="non-finite q_mean=nan at episode"):
+        train(compose_train_config([*TINY, "total_frames=3000"]), tmp_path)
+    for name in ("last.pt", "best.pt"):
+        state = load_checkpoint(tmp_path / "checkpoints" / name)
+        assert state["agent"]["num_updates"] < 250
+        assert all(torch.isfinite(v).all() for v in state["agent"]["loss"].values())
+    assert json.loads((tmp_path / "summary.json").read_text())["status"] == "failed"

@@ -118,6 +118,23 @@ def _should_stop(cfg: TrainConfig, frames: int, episodes: int, tracker: EpisodeT
     return cfg.target_avg10 is not None and tracker.avg10 >= cfg.target_avg10
 
 
+class NonFiniteError(RuntimeError):
+    """A loss or Q estimate became NaN or infinite; the message says where."""
+
+
+def check_finite(losses: dict[str, torch.Tensor], episode: int, frame: int) -> None:
+    for name, value in losses.items():
+        if not bool(torch.isfinite(value).all()):
+            raise NonFiniteError(
+                f"non-finite {name}={float(value):g} at episode {episode}, frame {frame}; "
+                "checkpoints keep the last finite weights (try a smaller agent.lr)"
+            )
+
+
+def parameters_finite(agent: TD3Agent) -> bool:
+    return all(bool(torch.isfinite(p).all()) for p in agent.loss.parameters())
+
+
 def rng_state() -> dict:
     """Python, NumPy and torch RNG states as plain data (safe to save and load)."""
     version, internal, gauss = random.getstate()
@@ -256,6 +273,7 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
                     while update_credit >= 1.0:
                         update_credit -= 1.0
                         losses = agent.update(buffer.sample(agent.batch_size))
+                        check_finite(losses, summary.episodes + 1, frames)
                         if agent.num_updates % cfg.logger.update_every == 0:
                             metrics.log({k: float(v) for k, v in losses.items()}, agent.num_updates)
 
@@ -322,7 +340,8 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
             summary.fps = frames / max(wall_time, 1e-9)
             if summary.status == "running":
                 summary.status = "failed"
-            save_checkpoint(checkpoints / "last.pt", checkpoint_state())
+            if parameters_finite(agent):  # otherwise last.pt keeps the last finite weights
+                save_checkpoint(checkpoints / "last.pt", checkpoint_state())
             if cfg.checkpoint.save_buffer:
                 save_buffer(buffer, checkpoints / "buffer")
             write_summary(run_dir / "summary.json", summary)
