@@ -7,7 +7,7 @@ defaults:
   - replay: uniform
   - env: normal          # normal | hardcore (hardcore also picks replay=fade, as the paper)
   - schedule: none       # none | paper_values | linear | cosine | paper
-  - logger: csv          # csv | none
+  - logger: csv          # csv | none | wandb
   - experiment: null     # a file of conf/experiment/, e.g. experiment=paper_normal
   - override hydra/job_logging: none
   - override hydra/hydra_logging: none

@@ -19,7 +19,8 @@ TERRAINS = ("normal", "hardcore")
 SAMPLERS = ("uniform", "fade")
 SCHEDULE_KINDS = ("constant", "linear", "cosine")
 SCHEDULED_PARAMS = ("lr", "tau", "sigma_a", "sigma_t", "min_reward", "batch_size")
-LOGGERS = ("csv", "none", "wandb", "tensorboard")
+LOGGERS = ("csv", "none", "wandb")
+WANDB_MODES = ("online", "offline", "disabled")
 
 
 class ConfigError(ValueError):
@@ -152,12 +153,28 @@ class ScheduleConfig:
 
 @dataclass
 class LoggerConfig:
-    backend: str = "csv"  # csv | none | wandb | tensorboard: where per-update metrics go
+    backend: str = "csv"  # csv | none | wandb: where live metrics go (walker_rl.loggers)
     update_every: int = 1000  # log losses and Q estimates every this many gradient updates
 
     def __post_init__(self) -> None:
         _one_of("logger.backend", self.backend, LOGGERS)
         _at_least("logger.update_every", self.update_every, 1)
+
+
+@dataclass
+class WandbConfig:
+    """Read only with ``logger=wandb``; W&B's own environment variables apply too."""
+
+    # online | offline | disabled; None: $WANDB_MODE, else online when logged in, else offline
+    mode: str | None = None
+    project: str = "walker-rl"  # $WANDB_PROJECT overrides it
+    entity: str | None = None  # team or user; None: $WANDB_ENTITY or your default
+    group: str | None = None  # None: the experiment name, else the terrain
+    tags: list[str] = field(default_factory=list)  # added to terrain, sampler and schedule
+
+    def __post_init__(self) -> None:
+        if self.mode is not None:
+            _one_of("wandb.mode", self.mode, WANDB_MODES)
 
 
 @dataclass
@@ -185,6 +202,7 @@ class TrainConfig:
     replay: ReplayConfig = field(default_factory=ReplayConfig)
     schedule: ScheduleConfig = field(default_factory=ScheduleConfig)
     logger: LoggerConfig = field(default_factory=LoggerConfig)
+    wandb: WandbConfig = field(default_factory=WandbConfig)
     checkpoint: CheckpointConfig = field(default_factory=CheckpointConfig)
     target_avg10: float | None = None  # stop once the 10-episode average reaches this
     resume: str | None = None  # a run directory to continue (see walker_rl.resume)

@@ -1,8 +1,7 @@
 """What a run records: ``episodes.csv`` (one row per episode), ``summary.json``, and metrics.
 
 ``episodes.csv`` and ``summary.json`` are the run's own record and are always written; the
-``logger`` setting only chooses where the per-update metrics stream goes (``updates.csv`` for
-``csv``, nowhere for ``none``).
+``logger`` setting only chooses where the live metrics stream goes (``walker_rl.loggers``).
 """
 
 from __future__ import annotations
@@ -14,7 +13,7 @@ import os
 from collections import deque
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 SOLVED_RETURN = 300.0  # BipedalWalker's "solved" threshold
 
@@ -78,53 +77,6 @@ class EpisodeTracker:
 
 def _mean(values: deque) -> float:
     return math.fsum(values) / len(values)
-
-
-class MetricSink(Protocol):
-    def log(self, metrics: dict[str, float], step: int) -> None: ...
-    def close(self) -> None: ...
-
-
-class NullSink:
-    """``logger=none``: per-update metrics go nowhere."""
-
-    def log(self, metrics: dict[str, float], step: int) -> None:
-        return
-
-    def close(self) -> None:
-        return
-
-
-class CsvSink:
-    """``logger=csv``: per-update metrics as rows of ``updates.csv``, flushed as written."""
-
-    def __init__(self, path: Path) -> None:
-        self.path = path
-        self._file = None
-        self._writer: csv.DictWriter | None = None
-
-    def log(self, metrics: dict[str, float], step: int) -> None:
-        row = {"update": step, **metrics}
-        if self._writer is None:
-            new = not self.path.exists()
-            self._file = open(self.path, "a", newline="")  # noqa: SIM115 - kept open on purpose
-            self._writer = csv.DictWriter(self._file, fieldnames=list(row), extrasaction="ignore")
-            if new:
-                self._writer.writeheader()
-        self._writer.writerow(row)
-        self._file.flush()
-
-    def close(self) -> None:
-        if self._file is not None:
-            self._file.close()
-
-
-def make_metric_sink(backend: str, run_dir: Path) -> MetricSink:
-    if backend == "csv":
-        return CsvSink(run_dir / "updates.csv")
-    if backend == "none":
-        return NullSink()
-    raise ValueError(f"logger={backend}: not available in this version; use csv or none")
 
 
 class EpisodeLog:

@@ -35,6 +35,7 @@ from walker_rl.envs import (
     reward_clip_of,
 )
 from walker_rl.knobs import make_knobs, read_knobs
+from walker_rl.loggers import make_logger
 from walker_rl.networks import xavier_reinit_
 from walker_rl.replay import make_replay_buffer
 from walker_rl.run_log import (
@@ -42,7 +43,6 @@ from walker_rl.run_log import (
     EpisodeLog,
     EpisodeTracker,
     Summary,
-    make_metric_sink,
     write_summary,
 )
 from walker_rl.schedules import build_schedule_hook
@@ -233,8 +233,8 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
         set_rng_state(resume["rng"])
 
     episode_log = EpisodeLog(run_dir / "episodes.csv")
-    metrics = make_metric_sink(cfg.logger.backend, run_dir)
     config_dict = asdict(cfg)
+    metrics = make_logger(cfg.logger.backend, run_dir, cfg.wandb, config_dict)
 
     def checkpoint_state() -> dict:
         return {
@@ -275,7 +275,8 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
                         losses = agent.update(buffer.sample(agent.batch_size))
                         check_finite(losses, summary.episodes + 1, frames)
                         if agent.num_updates % cfg.logger.update_every == 0:
-                            metrics.log({k: float(v) for k, v in losses.items()}, agent.num_updates)
+                            values = {k: float(v) for k, v in losses.items()}
+                            metrics.log_update({"update": agent.num_updates, **values}, frames)
 
                 for episode in finished_episodes(batch):
                     summary.episodes += 1
@@ -283,21 +284,21 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
                     episode_frames = frames - batch.numel() + episode.frame + 1
                     avg10, avg100 = tracker.add(episode.raw_return)
                     wall_time = time.perf_counter() - start
-                    episode_log.write(
-                        {
-                            "episode": n,
-                            "frames": episode_frames,
-                            "return": episode.raw_return,
-                            "clipped_return": episode.clipped_return,
-                            "length": episode.length,
-                            "fell": episode.fell,
-                            "avg10": avg10,
-                            "avg100": avg100,
-                            "wall_time": wall_time,
-                            "schedule_t": schedule.trigger.t(n - 1),
-                            **read_knobs(agent, clip),
-                        }
-                    )
+                    row = {
+                        "episode": n,
+                        "frames": episode_frames,
+                        "return": episode.raw_return,
+                        "clipped_return": episode.clipped_return,
+                        "length": episode.length,
+                        "fell": episode.fell,
+                        "avg10": avg10,
+                        "avg100": avg100,
+                        "wall_time": wall_time,
+                        "schedule_t": schedule.trigger.t(n - 1),
+                        **read_knobs(agent, clip),
+                    }
+                    episode_log.write(row)
+                    metrics.log_episode(row, episode_frames)
                     schedule.on_episode_end(n, episode.clipped_return)
                     summary.trigger_episode = schedule.trigger.fired_at
                     if n < cfg.agent.random_init_episodes:

@@ -1,0 +1,119 @@
+"""logger=wandb offline: the run's history holds the metrics; a W&B failure never stops a run."""
+
+import json
+import os
+import struct
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from conftest import ROOT, TINY, run_train
+
+BLOCK = 32768  # W&B's transaction log: LevelDB log format after a 7-byte file header
+
+
+def wandb_records(path: Path):
+    """The protobuf records of an offline ``run-*.wandb`` file."""
+    from wandb.proto import wandb_internal_pb2
+
+    data = path.read_bytes()
+    assert data[:4] == b":W&B"
+    pos, pending = 7, b""
+    while pos + 7 <= len(data):
+        if BLOCK - pos % BLOCK < 7:
+            pos += BLOCK - pos % BLOCK
+            continue
+        _crc, length, kind = struct.unpack("<IHB", data[pos : pos + 7])
+        chunk = data[pos + 7 : pos + 7 + length]
+        pos += 7 + length
+        if kind == 0:  # block padding
+            pos += BLOCK - pos % BLOCK if pos % BLOCK else 0
+            continue
+        pending = chunk if kind in (1, 2) else pending + chunk
+        if kind in (1, 4):
+            record = wandb_internal_pb2.Record()
+            record.ParseFromString(pending)
+            yield record
+
+
+def wandb_history(run_dir: Path) -> list[dict]:
+    (path,) = run_dir.glob("wandb/offline-run-*/run-*.wandb")
+    rows = []
+    for record in wandb_records(path):
+        if record.WhichOneof("record_type") == "history":
+            rows.append(
+                {
+                    item.key or "/".join(item.nested_key): json.loads(item.value_json)
+                    for item in record.history.item
+                }
+            )
+    return rows
+
+
+def test_offline_wandb_run_holds_episodes_schedules_and_losses(tmp_path):
+    env = {k: v for k, v in os.environ.items() if not k.startswith("WANDB_")}
+    result = subprocess.run(
+        [
+            sys.executable,
+            "train.py",
+            *TINY,
+            "total_frames=400",
+            "logger=wandb",
+            "logger.update_every=50",
+            "schedule=linear",
+            f"hydra.run.dir={tmp_path}",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+    )
+    assert result.returncode == 0, result.stderr
+    assert "wandb sync" in result.stderr  # no login here: offline, and says how to upload
+    history = wandb_history(tmp_path)
+    episodes = [row for row in history if "train/return" in row]
+    updates = [row for row in history if "loss/loss_qvalue" in row]
+    with open(tmp_path / "episodes.csv") as file:
+        csv_returns = [float(line.split(",")[2]) for line in file.readlines()[1:]]
+    assert [row["train/return"] for row in episodes] == pytest.approx(csv_returns, abs=1e-3)
+    for key in (
+        "train/avg10",
+        "train/fell",
+        "schedule/lr",
+        "schedule/batch_size",
+        "schedule/min_reward",
+        "time/fps",
+    ):
+        assert key in episodes[0]
+    assert len(updates) == (400 - 100 + 1) // 50
+    assert all(row["_step"] <= 400 for row in history)
+
+
+def test_wandb_failure_only_warns(tmp_path):
+    env = {**os.environ, "WANDB_MODE": "impossible-mode"}
+    result = subprocess.run(
+        [
+            sys.executable,
+            "train.py",
+            *TINY,
+            "total_frames=300",
+            "logger=wandb",
+            f"hydra.run.dir={tmp_path}",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+    )
+    assert result.returncode == 0, result.stderr
+    assert "W&B init failed" in result.stderr and "training goes on" in result.stderr
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["status"] == "finished" and summary["frames"] == 300
+
+
+def test_bad_wandb_mode_in_config_is_refused(tmp_path):
+    result = run_train("logger=wandb", "wandb.mode=sometimes", run_dir=tmp_path, check=False)
+    assert result.returncode == 2 and "wandb.mode=sometimes" in result.stderr

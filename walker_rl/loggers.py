@@ -1,0 +1,183 @@
+"""Where a run's live metrics go: ``updates.csv``, nowhere, or Weights & Biases.
+
+Every backend takes the same calls from the training loop: ``log_episode`` with one
+``episodes.csv`` row, ``log_update`` with losses and Q estimates, at the run's frame count.
+Metric names are namespaced: ``train/``, ``schedule/``, ``time/``, ``loss/``.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import sys
+import warnings
+from pathlib import Path
+from typing import Any, Protocol
+
+from walker_rl.config import WandbConfig
+
+SCHEDULE_KEYS = ("schedule_t", "lr", "tau", "sigma_a", "sigma_t", "min_reward", "batch_size")
+
+
+class MetricLogger(Protocol):
+    def log_episode(self, row: dict[str, Any], frames: int) -> None: ...
+    def log_update(self, metrics: dict[str, float], frames: int) -> None: ...
+    def close(self) -> None: ...
+
+
+class NullLogger:
+    """``logger=none``: live metrics go nowhere (the run's own files are still written)."""
+
+    def log_episode(self, row: dict[str, Any], frames: int) -> None:
+        return
+
+    def log_update(self, metrics: dict[str, float], frames: int) -> None:
+        return
+
+    def close(self) -> None:
+        return
+
+
+class CsvLogger(NullLogger):
+    """``logger=csv``: losses and Q estimates as rows of ``updates.csv``, flushed as written."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self._file = None
+        self._writer: csv.DictWriter | None = None
+
+    def log_update(self, metrics: dict[str, float], frames: int) -> None:
+        row = {"frames": frames, **metrics}
+        if self._writer is None:
+            new = not self.path.exists()
+            self._file = open(self.path, "a", newline="")  # noqa: SIM115 - kept open on purpose
+            fields = ["frames", "update", "loss_qvalue", "q_mean", "loss_actor"]
+            self._writer = csv.DictWriter(self._file, fieldnames=fields, extrasaction="ignore")
+            if new:
+                self._writer.writeheader()
+        self._writer.writerow(row)
+        self._file.flush()
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+
+
+def episode_metrics(row: dict[str, Any]) -> dict[str, float]:
+    """One ``episodes.csv`` row as namespaced metrics."""
+    metrics = {
+        f"train/{key}": float(row[key])
+        for key in ("episode", "return", "clipped_return", "length", "fell", "avg10", "avg100")
+    }
+    metrics.update({f"schedule/{key}": float(row[key]) for key in SCHEDULE_KEYS})
+    metrics["time/wall_time"] = float(row["wall_time"])
+    metrics["time/fps"] = float(row["frames"]) / max(float(row["wall_time"]), 1e-9)
+    return metrics
+
+
+class WandbLogger:
+    """``logger=wandb``: the resolved config, every episode and sampled updates to W&B.
+
+    Without a W&B login (no ``WANDB_API_KEY``, no netrc entry) it logs offline into the run
+    directory and says how to upload later with ``wandb sync``. A W&B failure at any point
+    only warns: training goes on, and the run's own files are untouched.
+    """
+
+    def __init__(
+        self,
+        run_dir: Path,
+        config: dict[str, Any],
+        mode: str | None,
+        project: str,
+        entity: str | None,
+        name: str,
+        group: str,
+        tags: list[str],
+    ) -> None:
+        self._run = None
+        try:
+            import wandb
+
+            mode = mode or os.environ.get("WANDB_MODE") or ("online" if _logged_in() else "offline")
+            self._run = wandb.init(
+                project=os.environ.get("WANDB_PROJECT", project),
+                entity=entity or os.environ.get("WANDB_ENTITY"),
+                name=name,
+                group=group,
+                tags=tags,
+                config=config,
+                dir=str(run_dir),
+                mode=mode,
+                settings=wandb.Settings(console="off", silent=True, init_timeout=60),
+            )
+            if mode == "offline":
+                print(
+                    f"W&B: logging offline to {run_dir}/wandb; upload later with: "
+                    f"wandb sync {run_dir}/wandb/offline-run-*",
+                    file=sys.stderr,
+                )
+        except Exception as error:  # noqa: BLE001 - W&B must never stop training
+            self._warn("init", error)
+
+    def _warn(self, what: str, error: Exception) -> None:
+        warnings.warn(
+            f"W&B {what} failed ({type(error).__name__}: {error}); training goes on without W&B",
+            stacklevel=3,
+        )
+        self._run = None
+
+    def _log(self, metrics: dict[str, float], frames: int) -> None:
+        if self._run is None:
+            return
+        try:
+            self._run.log(metrics, step=frames)
+        except Exception as error:  # noqa: BLE001
+            self._warn("log", error)
+
+    def log_episode(self, row: dict[str, Any], frames: int) -> None:
+        self._log(episode_metrics(row), frames)
+
+    def log_update(self, metrics: dict[str, float], frames: int) -> None:
+        self._log({f"loss/{k}": v for k, v in metrics.items()}, frames)
+
+    def close(self) -> None:
+        if self._run is not None:
+            try:
+                self._run.finish()
+            except Exception as error:  # noqa: BLE001
+                self._warn("finish", error)
+
+
+def _logged_in() -> bool:
+    if os.environ.get("WANDB_API_KEY"):
+        return True
+    netrc = Path(os.environ.get("NETRC", Path.home() / ".netrc"))
+    return netrc.is_file() and "api.wandb.ai" in netrc.read_text(errors="ignore")
+
+
+def make_logger(
+    backend: str, run_dir: Path, wandb: WandbConfig, run_config: dict[str, Any]
+) -> MetricLogger:
+    """The live-metrics backend of a run; ``run_config`` is its resolved config as a dict."""
+    if backend == "csv":
+        return CsvLogger(run_dir / "updates.csv")
+    if backend == "none":
+        return NullLogger()
+    if backend == "wandb":
+        terrain, experiment = run_config["env"]["terrain"], run_config["experiment"]
+        return WandbLogger(
+            run_dir,
+            run_config,
+            mode=wandb.mode,
+            project=wandb.project,
+            entity=wandb.entity,
+            name=f"{experiment or terrain}-s{run_config['seed']}-{run_dir.name}",
+            group=wandb.group or experiment or terrain,
+            tags=[
+                terrain,
+                run_config["replay"]["sampler"],
+                run_config["schedule"]["name"],
+                *wandb.tags,
+            ],
+        )
+    raise ValueError(f"logger={backend}: must be one of csv, none, wandb")
