@@ -14,8 +14,24 @@ register_defaults()
 EXIT_CODES = {"interrupted": 130, "failed": 1}
 
 
+class JobFailed(Exception):
+    """In a multirun, a failed job raises this (Hydra records it) so the other jobs still run."""
+
+
+def fail(message: str, code: int) -> None:
+    """One line on stderr, then exit ``code``; in a multirun, fail this job only."""
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    print(f"error: {message}", file=sys.stderr)
+    if HydraConfig.get().mode == RunMode.MULTIRUN:
+        raise JobFailed(message)
+    sys.exit(code)
+
+
 @hydra.main(version_base="1.3", config_path="conf", config_name="config")
 def main(cfg: DictConfig) -> float | None:
+    """Trains one run; returns its objective (mean return of the last episodes) to sweepers."""
     from hydra.core.hydra_config import HydraConfig
 
     from walker_rl.checkpoint import CheckpointError
@@ -31,8 +47,7 @@ def main(cfg: DictConfig) -> float | None:
             checkpoint = None
             refuse_existing_run(run_dir)
     except (ConfigError, CheckpointError) as error:
-        print(f"error: {error}", file=sys.stderr)
-        sys.exit(2)
+        fail(str(error), 2)
     from walker_rl.training import NonFiniteError, train
 
     if checkpoint is None:
@@ -41,16 +56,14 @@ def main(cfg: DictConfig) -> float | None:
     try:
         summary = train(config, run_dir, resume=checkpoint)
     except NonFiniteError as error:
-        print(f"error: {error}", file=sys.stderr)
-        sys.exit(3)
+        fail(str(error), 3)
     if summary.status != "finished":
-        print(
+        fail(
             f"run {summary.status} after {summary.episodes} episodes, {summary.frames} frames; "
             f"continue it with: python train.py resume={run_dir}",
-            file=sys.stderr,
+            EXIT_CODES.get(summary.status, 1),
         )
-        sys.exit(EXIT_CODES.get(summary.status, 1))
-    return summary.best_avg10
+    return summary.objective
 
 
 if __name__ == "__main__":

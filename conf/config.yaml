@@ -9,6 +9,7 @@ defaults:
   - schedule: none       # none | paper_values | linear | cosine | paper
   - logger: csv          # csv | none | wandb
   - experiment: null     # a file of conf/experiment/, e.g. experiment=paper_normal
+  - hparams_search: null # optuna: the paper's lr/tau search (python train.py -m hparams_search=optuna)
   - override hydra/job_logging: none
   - override hydra/hydra_logging: none
 
@@ -21,3 +22,6 @@ hydra:
     subdir: ${hydra.job.num}
   job:
     chdir: false
+  callbacks:
+    sweep_summary:  # a multirun ends with summary.md / summary.csv in its sweep dir
+      _target_: walker_rl.sweep.SweepSummary

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import torch
@@ -74,7 +75,9 @@ class TD3Agent:
             deactivate_vmap=True,  # a loop over the two critics is faster than vmap on a CPU
         )
         self.loss.make_value_estimator(ValueEstimators.TD0, gamma=hp.gamma)
-        self.target_updater = SoftUpdate(self.loss, tau=hp.tau)
+        with warnings.catch_warnings():  # it warns for tau > 0.5, which the paper uses
+            warnings.simplefilter("ignore", UserWarning)
+            self.target_updater = SoftUpdate(self.loss, tau=hp.tau)
         self.exploration = AdditiveGaussianModule(
             spec=action_spec,
             sigma_init=hp.sigma_a,

@@ -206,6 +206,9 @@ class TrainConfig:
     checkpoint: CheckpointConfig = field(default_factory=CheckpointConfig)
     target_avg10: float | None = None  # stop once the 10-episode average reaches this
     resume: str | None = None  # a run directory to continue (see walker_rl.resume)
+    # summary.json's "objective" (what train.py returns to a Hydra sweeper): the mean raw
+    # return of the last this many episodes (the paper's search used the last 200 of 400)
+    objective_episodes: int = 200
     experiment: str | None = None  # name of the conf/experiment file, for logs only
 
     def __post_init__(self) -> None:
@@ -213,6 +216,7 @@ class TrainConfig:
         if self.total_episodes is not None:
             _at_least("total_episodes", self.total_episodes, 1)
         _at_least("threads", self.threads, 1)
+        _at_least("objective_episodes", self.objective_episodes, 1)
         _at_least("frames_per_batch", self.frames_per_batch, 1)
         check_device(self.device)
         if self.agent.batch_size > self.replay.capacity:

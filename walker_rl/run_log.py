@@ -49,6 +49,7 @@ class Summary:
     frames_to_avg10_300: int | None = None
     seconds_to_avg10_300: float | None = None
     trigger_episode: int | None = None
+    objective: float | None = None  # mean return of the last objective_episodes episodes
     wall_time: float = 0.0
     fps: float = 0.0
     status: str = "running"  # running | finished | interrupted | failed
@@ -120,3 +121,9 @@ def read_episodes(path: str | Path) -> list[dict[str, float]]:
     """``episodes.csv`` as a list of rows with numeric values."""
     with open(path, newline="") as file:
         return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(file)]
+
+
+def mean_of_last_returns(path: str | Path, count: int) -> float | None:
+    """The mean raw return of the last ``count`` rows of ``episodes.csv`` (None if empty)."""
+    returns = [row["return"] for row in read_episodes(path)[-count:]]
+    return math.fsum(returns) / len(returns) if returns else None

@@ -43,6 +43,7 @@ from walker_rl.run_log import (
     EpisodeLog,
     EpisodeTracker,
     Summary,
+    mean_of_last_returns,
     write_summary,
 )
 from walker_rl.schedules import build_schedule_hook
@@ -341,13 +342,16 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
             summary.fps = frames / max(wall_time, 1e-9)
             if summary.status == "running":
                 summary.status = "failed"
+            episode_log.close()
+            summary.objective = mean_of_last_returns(
+                run_dir / "episodes.csv", cfg.objective_episodes
+            )
             if parameters_finite(agent):  # otherwise last.pt keeps the last finite weights
                 save_checkpoint(checkpoints / "last.pt", checkpoint_state())
             if cfg.checkpoint.save_buffer:
                 save_buffer(buffer, checkpoints / "buffer")
             write_summary(run_dir / "summary.json", summary)
             progress.close()
-            episode_log.close()
             metrics.close()
             collector.shutdown()
     return summary
