@@ -27,6 +27,8 @@ EPISODE_COLUMNS = (
     "avg10",  # mean raw return of the last 10 episodes (fewer at the start)
     "avg100",
     "wall_time",  # seconds since the run started
+    "rss_mb",  # resident memory of the process, MB
+    "buffer_mb",  # the raw size of the transitions stored in the replay buffer, MB
     "schedule_t",  # episodes since the stall-reward trigger (0 before it)
     "lr",  # the scheduled values in force during the episode
     "tau",
@@ -127,3 +129,14 @@ def mean_of_last_returns(path: str | Path, count: int) -> float | None:
     """The mean raw return of the last ``count`` rows of ``episodes.csv`` (None if empty)."""
     returns = [row["return"] for row in read_episodes(path)[-count:]]
     return math.fsum(returns) / len(returns) if returns else None
+
+
+def resident_memory_mb() -> float:
+    """The process's resident set size in MB (Linux /proc; peak RSS elsewhere)."""
+    try:
+        with open("/proc/self/statm") as file:
+            return int(file.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 1e6
+    except (OSError, ValueError):
+        import resource
+
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3

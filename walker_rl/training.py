@@ -44,6 +44,7 @@ from walker_rl.run_log import (
     EpisodeTracker,
     Summary,
     mean_of_last_returns,
+    resident_memory_mb,
     write_summary,
 )
 from walker_rl.schedules import build_schedule_hook
@@ -201,6 +202,7 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
     tracker = EpisodeTracker()
     summary = Summary()
     frames, update_credit = 0, 0.0
+    bytes_per_transition: int | None = None
 
     if resume is None:
         if cfg.agent.random_init_episodes > 0:
@@ -265,7 +267,10 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
     with StopRequest() as stop:
         try:
             for batch in collector:
-                buffer.extend(batch.select(*STORED_KEYS))
+                transitions = batch.select(*STORED_KEYS)
+                buffer.extend(transitions)
+                if bytes_per_transition is None:
+                    bytes_per_transition = transitions[0].bytes()
                 frames += batch.numel()
                 progress.update(batch.numel())
 
@@ -295,6 +300,8 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
                         "avg10": avg10,
                         "avg100": avg100,
                         "wall_time": wall_time,
+                        "rss_mb": resident_memory_mb(),
+                        "buffer_mb": len(buffer) * bytes_per_transition / 1e6,
                         "schedule_t": schedule.trigger.t(n - 1),
                         **read_knobs(agent, clip),
                     }
