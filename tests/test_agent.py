@@ -6,12 +6,13 @@ from tensordict import TensorDict
 from torchrl.collectors import Collector
 from torchrl.objectives import TD3Loss
 
-from walker_rl.agent import TD3Agent, TD3Hyperparameters
+from walker_rl.agent import TD3Agent
+from walker_rl.config import AgentConfig
 from walker_rl.envs import make_env
 from walker_rl.networks import xavier_reinit_
 from walker_rl.training import STORED_KEYS
 
-HP = TD3Hyperparameters(hidden_sizes=(32, 24))
+HP = AgentConfig(hidden_sizes=[32, 24])
 
 
 @pytest.fixture
@@ -102,7 +103,7 @@ def test_policy_delay_updates_the_actor_every_second_step(env, batch):
 
 
 def test_soft_update_moves_targets_by_tau(env, batch):
-    agent = TD3Agent(24, env.action_spec, TD3Hyperparameters(hidden_sizes=(8,), tau=0.25))
+    agent = TD3Agent(24, env.action_spec, AgentConfig(hidden_sizes=[8], tau=0.25))
     target = agent.loss.target_qvalue_network_params.clone()
     agent.update(batch)
     agent.update(batch)  # second update: actor step, then the soft update

@@ -6,8 +6,8 @@ import pickle
 import pytest
 import torch
 
-from walker_rl.agent import TD3Agent, TD3Hyperparameters
-from walker_rl.config import ParamSchedule, ScheduleConfig
+from walker_rl.agent import TD3Agent
+from walker_rl.config import AgentConfig, ParamSchedule, ScheduleConfig
 from walker_rl.envs import make_env, reward_clip_of
 from walker_rl.knobs import make_knobs, read_knobs
 from walker_rl.schedules import (
@@ -84,7 +84,7 @@ def live():
     agent = TD3Agent(
         24,
         env.action_spec,
-        TD3Hyperparameters(hidden_sizes=(16, 16), lr=0.000526, tau=0.25, sigma_a=0.18),
+        AgentConfig(hidden_sizes=[16, 16], lr=0.000526, tau=0.25, sigma_a=0.18),
     )
     return agent, reward_clip_of(env)
 

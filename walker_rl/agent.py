@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
 
 import torch
 from tensordict import TensorDictBase
@@ -12,22 +11,8 @@ from torchrl.data import TensorSpec
 from torchrl.modules import AdditiveGaussianModule
 from torchrl.objectives import SoftUpdate, TD3Loss, ValueEstimators
 
+from walker_rl.config import AgentConfig
 from walker_rl.networks import make_actor, make_critic
-
-
-@dataclass(frozen=True)
-class TD3Hyperparameters:
-    """What the agent needs to know; see ``walker_rl.config.AgentConfig`` for each meaning."""
-
-    hidden_sizes: tuple[int, ...] = (400, 300)
-    lr: float = 3e-4
-    tau: float = 0.05
-    gamma: float = 0.99
-    sigma_a: float = 0.1
-    sigma_t: float = 0.2
-    noise_clip: float = 0.5
-    policy_delay: int = 2
-    batch_size: int = 100
 
 
 class TD3Agent:
@@ -41,7 +26,7 @@ class TD3Agent:
         >>> from walker_rl.envs import make_env
         >>> env = make_env("normal", seed=0)
         >>> agent = TD3Agent(env.observation_spec["observation"].shape[-1], env.action_spec,
-        ...                  TD3Hyperparameters(hidden_sizes=(64, 64)))
+        ...                  AgentConfig(hidden_sizes=[64, 64]))
         >>> rollout = env.rollout(10, agent.exploration_policy)
         >>> losses = agent.update(rollout)
         >>> sorted(losses)
@@ -52,7 +37,7 @@ class TD3Agent:
         self,
         observation_size: int,
         action_spec: TensorSpec,
-        hp: TD3Hyperparameters,
+        hp: AgentConfig,
         device: str | torch.device = "cpu",
     ) -> None:
         self.hp = hp

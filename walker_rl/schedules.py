@@ -30,7 +30,27 @@ class ConstantSchedule:
 
 
 @dataclass(frozen=True)
-class LinearSchedule:
+class _Interpolation:
+    """From ``start`` at t = 0 to ``end`` at t = ``horizon``, held at ``end`` after."""
+
+    start: float
+    end: float
+    horizon: float
+
+    def __post_init__(self) -> None:
+        _check_horizon(self.horizon)
+
+    def __call__(self, t: float) -> float:
+        progress = min(max(t / self.horizon, 0.0), 1.0)
+        return self.end + (self.start - self.end) * self._remaining(progress)
+
+    @staticmethod
+    def _remaining(progress: float) -> float:
+        raise NotImplementedError
+
+
+@dataclass(frozen=True)
+class LinearSchedule(_Interpolation):
     """``end + (start - end) * (1 - t / horizon)``, held at ``end`` from ``t = horizon`` on.
 
     The paper's ``x_min + (x_max - x_min)(1 - t/t')`` with x_max the start and x_min the end;
@@ -41,20 +61,13 @@ class LinearSchedule:
         0.15
     """
 
-    start: float
-    end: float
-    horizon: float
-
-    def __post_init__(self) -> None:
-        _check_horizon(self.horizon)
-
-    def __call__(self, t: float) -> float:
-        progress = min(max(t / self.horizon, 0.0), 1.0)
-        return self.end + (self.start - self.end) * (1.0 - progress)
+    @staticmethod
+    def _remaining(progress: float) -> float:
+        return 1.0 - progress
 
 
 @dataclass(frozen=True)
-class CosineSchedule:
+class CosineSchedule(_Interpolation):
     """``end + 0.5 * (start - end) * (1 + cos(pi * t / horizon))``, held at ``end`` after.
 
     Examples:
@@ -62,16 +75,9 @@ class CosineSchedule:
         0.5
     """
 
-    start: float
-    end: float
-    horizon: float
-
-    def __post_init__(self) -> None:
-        _check_horizon(self.horizon)
-
-    def __call__(self, t: float) -> float:
-        progress = min(max(t / self.horizon, 0.0), 1.0)
-        return self.end + 0.5 * (self.start - self.end) * (1.0 + math.cos(math.pi * progress))
+    @staticmethod
+    def _remaining(progress: float) -> float:
+        return 0.5 * (1.0 + math.cos(math.pi * progress))
 
 
 def _check_horizon(horizon: float) -> None:

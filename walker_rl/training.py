@@ -22,7 +22,7 @@ from tensordict import TensorDictBase
 from torchrl.collectors import Collector
 from tqdm import tqdm
 
-from walker_rl.agent import TD3Agent, TD3Hyperparameters
+from walker_rl.agent import TD3Agent
 from walker_rl.checkpoint import save_checkpoint
 from walker_rl.config import TrainConfig, resolve_device
 from walker_rl.envs import (
@@ -95,21 +95,6 @@ def seed_everything(seed: int) -> None:
     random.seed(seed)
     np.random.seed(seed)
     torch.manual_seed(seed)
-
-
-def hyperparameters(cfg: TrainConfig) -> TD3Hyperparameters:
-    a = cfg.agent
-    return TD3Hyperparameters(
-        hidden_sizes=tuple(a.hidden_sizes),
-        lr=a.lr,
-        tau=a.tau,
-        gamma=a.gamma,
-        sigma_a=a.sigma_a,
-        sigma_t=a.sigma_t,
-        noise_clip=a.noise_clip,
-        policy_delay=a.policy_delay,
-        batch_size=a.batch_size,
-    )
 
 
 def _should_stop(cfg: TrainConfig, frames: int, episodes: int, tracker: EpisodeTracker) -> bool:
@@ -195,7 +180,7 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
     env = make_env(cfg.env.terrain, seed=cfg.seed, min_reward=cfg.env.min_reward, device="cpu")
     clip = reward_clip_of(env)
     observation_size = env.observation_spec["observation"].shape[-1]
-    agent = TD3Agent(observation_size, env.action_spec, hyperparameters(cfg), device=device)
+    agent = TD3Agent(observation_size, env.action_spec, cfg.agent, device=device)
     buffer = make_replay_buffer(cfg.replay.capacity, cfg.replay.sampler, cfg.replay.fade, device)
     knobs = make_knobs(agent, clip)
     schedule = build_schedule_hook(cfg.schedule, read_knobs(agent, clip), knobs)
