@@ -117,3 +117,44 @@ def test_wandb_failure_only_warns(tmp_path):
 def test_bad_wandb_mode_in_config_is_refused(tmp_path):
     result = run_train("logger=wandb", "wandb.mode=sometimes", run_dir=tmp_path, check=False)
     assert result.returncode == 2 and "wandb.mode=sometimes" in result.stderr
+
+
+def test_tensorboard_events_hold_the_episode_returns(tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    run_train(
+        *TINY, "total_frames=400", "logger=tensorboard", "logger.update_every=50", run_dir=tmp_path
+    )
+    events = EventAccumulator(str(tmp_path / "tb"))
+    events.Reload()
+    returns = [e.value for e in events.Scalars("train/return")]
+    with open(tmp_path / "episodes.csv") as file:
+        csv_returns = [float(line.split(",")[2]) for line in file.readlines()[1:]]
+    assert returns == pytest.approx(csv_returns, abs=1e-3)
+    assert len(events.Scalars("loss/loss_qvalue")) == (400 - 100 + 1) // 50
+
+
+def test_eval_sends_statistics_and_video_to_wandb(tmp_path):
+    run_train(*TINY, run_dir=tmp_path / "run")
+    out = tmp_path / "eval"
+    result = subprocess.run(
+        [
+            sys.executable,
+            "eval.py",
+            f"checkpoint={tmp_path / 'run'}",
+            "episodes=1",
+            "video=true",
+            "video_format=gif",
+            "wandb=true",
+            f"hydra.run.dir={out}",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr
+    (row,) = [r for r in wandb_history(out) if "eval/mean_return" in r]
+    report = json.loads((out / "eval.json").read_text())
+    assert row["eval/mean_return"] == pytest.approx(report["mean_return"])
+    assert row["eval/video_0/_type"] == "video-file"

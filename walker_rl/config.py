@@ -19,7 +19,7 @@ TERRAINS = ("normal", "hardcore")
 SAMPLERS = ("uniform", "fade")
 SCHEDULE_KINDS = ("constant", "linear", "cosine")
 SCHEDULED_PARAMS = ("lr", "tau", "sigma_a", "sigma_t", "min_reward", "batch_size")
-LOGGERS = ("csv", "none", "wandb")
+LOGGERS = ("csv", "none", "wandb", "tensorboard")
 WANDB_MODES = ("online", "offline", "disabled")
 
 
@@ -153,7 +153,7 @@ class ScheduleConfig:
 
 @dataclass
 class LoggerConfig:
-    backend: str = "csv"  # csv | none | wandb: where live metrics go (walker_rl.loggers)
+    backend: str = "csv"  # csv | none | wandb | tensorboard: where live metrics go
     update_every: int = 1000  # log losses and Q estimates every this many gradient updates
 
     def __post_init__(self) -> None:
@@ -257,6 +257,7 @@ class EvalConfig:
     video_episodes: int = 1
     video_format: str = "mp4"  # mp4 | gif
     video_fps: int = 50  # BipedalWalker runs at 50 steps per second
+    wandb: bool = False  # also send the statistics and videos to a W&B run (group "eval")
     device: str = "auto"
     threads: int = 1
 

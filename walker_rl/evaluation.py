@@ -205,7 +205,27 @@ def evaluate(config: EvalConfig, output_dir: str | Path) -> dict[str, Any]:
         for i, frames in enumerate(videos)
     ]
     write_json_atomic(output_dir / "eval.json", summary)
+    if config.wandb:
+        _log_to_wandb(summary, output_dir, config)
     print(f"{checkpoint} on {terrain}, seeds {seeds[0]}..{seeds[-1]}")
     print(format_table({k: v for k, v in summary.items() if k not in ("seeds", "videos")}))
     print(f"wrote {output_dir / 'eval.json'}")
     return summary
+
+
+def _log_to_wandb(summary: dict[str, Any], output_dir: Path, config: EvalConfig) -> None:
+    from walker_rl.loggers import WandbLogger
+
+    run = WandbLogger(
+        output_dir,
+        {"eval": asdict(config)},
+        mode=None,
+        project="walker-rl",
+        entity=None,
+        name=f"eval-{Path(summary['checkpoint']).parent.parent.name}",
+        group="eval",
+        tags=["eval", summary["terrain"]],
+    )
+    numbers = {k: v for k, v in summary.items() if isinstance(v, (int, float))}
+    run.log_eval(numbers, summary["videos"])
+    run.close()

@@ -1,4 +1,4 @@
-"""Where a run's live metrics go: ``updates.csv``, nowhere, or Weights & Biases.
+"""Where a run's live metrics go: ``updates.csv``, nowhere, Weights & Biases or TensorBoard.
 
 Every backend takes the same calls from the training loop: ``log_episode`` with one
 ``episodes.csv`` row, ``log_update`` with losses and Q estimates, at the run's frame count.
@@ -140,12 +140,44 @@ class WandbLogger:
     def log_update(self, metrics: dict[str, float], frames: int) -> None:
         self._log({f"loss/{k}": v for k, v in metrics.items()}, frames)
 
+    def log_eval(self, metrics: dict[str, float], videos: list[str]) -> None:
+        """An evaluation's statistics and its recorded videos (mp4 or gif files)."""
+        if self._run is None:
+            return
+        try:
+            import wandb
+
+            media = {f"eval/video_{i}": wandb.Video(path) for i, path in enumerate(videos)}
+            self._run.log({**{f"eval/{k}": v for k, v in metrics.items()}, **media})
+        except Exception as error:  # noqa: BLE001
+            self._warn("log", error)
+
     def close(self) -> None:
         if self._run is not None:
             try:
                 self._run.finish()
             except Exception as error:  # noqa: BLE001
                 self._warn("finish", error)
+
+
+class TensorboardLogger:
+    """``logger=tensorboard``: the same metrics as W&B, as TensorBoard scalars in ``RUN_DIR/tb``."""
+
+    def __init__(self, log_dir: Path) -> None:
+        from torch.utils.tensorboard import SummaryWriter
+
+        self._writer = SummaryWriter(log_dir=str(log_dir))
+
+    def log_episode(self, row: dict[str, Any], frames: int) -> None:
+        for key, value in episode_metrics(row).items():
+            self._writer.add_scalar(key, value, frames)
+
+    def log_update(self, metrics: dict[str, float], frames: int) -> None:
+        for key, value in metrics.items():
+            self._writer.add_scalar(f"loss/{key}", value, frames)
+
+    def close(self) -> None:
+        self._writer.close()
 
 
 def _logged_in() -> bool:
@@ -180,4 +212,6 @@ def make_logger(
                 *wandb.tags,
             ],
         )
-    raise ValueError(f"logger={backend}: must be one of csv, none, wandb")
+    if backend == "tensorboard":
+        return TensorboardLogger(run_dir / "tb")
+    raise ValueError(f"logger={backend}: must be one of csv, none, wandb, tensorboard")
