@@ -22,7 +22,9 @@ TINY = [
 ]
 
 
-def run_train(*overrides: str, run_dir: Path, check: bool = True) -> subprocess.CompletedProcess:
+def run_train(
+    *overrides: str, run_dir: Path, check: bool = True, env: dict | None = None
+) -> subprocess.CompletedProcess:
     """``python train.py`` in a subprocess, as a user runs it, writing into ``run_dir``."""
     result = subprocess.run(
         [sys.executable, "train.py", *overrides, f"hydra.run.dir={run_dir}"],
@@ -30,6 +32,7 @@ def run_train(*overrides: str, run_dir: Path, check: bool = True) -> subprocess.
         capture_output=True,
         text=True,
         timeout=600,
+        env=env,
     )
     if check and result.returncode != 0:
         raise AssertionError(f"train.py failed ({result.returncode}):\n{result.stderr[-3000:]}")

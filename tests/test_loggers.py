@@ -53,24 +53,15 @@ def wandb_history(run_dir: Path) -> list[dict]:
 
 def test_offline_wandb_run_holds_episodes_schedules_and_losses(tmp_path):
     env = {k: v for k, v in os.environ.items() if not k.startswith("WANDB_")}
-    result = subprocess.run(
-        [
-            sys.executable,
-            "train.py",
-            *TINY,
-            "total_frames=400",
-            "logger=wandb",
-            "logger.update_every=50",
-            "schedule=linear",
-            f"hydra.run.dir={tmp_path}",
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=300,
+    result = run_train(
+        *TINY,
+        "total_frames=400",
+        "logger=wandb",
+        "logger.update_every=50",
+        "schedule=linear",
+        run_dir=tmp_path,
         env=env,
     )
-    assert result.returncode == 0, result.stderr
     assert "wandb sync" in result.stderr  # no login here: offline, and says how to upload
     history = wandb_history(tmp_path)
     episodes = [row for row in history if "train/return" in row]
@@ -93,22 +84,7 @@ def test_offline_wandb_run_holds_episodes_schedules_and_losses(tmp_path):
 
 def test_wandb_failure_only_warns(tmp_path):
     env = {**os.environ, "WANDB_MODE": "impossible-mode"}
-    result = subprocess.run(
-        [
-            sys.executable,
-            "train.py",
-            *TINY,
-            "total_frames=300",
-            "logger=wandb",
-            f"hydra.run.dir={tmp_path}",
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=300,
-        env=env,
-    )
-    assert result.returncode == 0, result.stderr
+    result = run_train(*TINY, "total_frames=300", "logger=wandb", run_dir=tmp_path, env=env)
     assert "W&B init failed" in result.stderr and "training goes on" in result.stderr
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["status"] == "finished" and summary["frames"] == 300

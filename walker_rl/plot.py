@@ -69,7 +69,7 @@ def plot_runs(groups: dict[str, list[Path]], output: str | Path, title: str | No
         )
     ax.axhline(SOLVED_RETURN, color="gray", ls="--", lw=0.8)
     ax.set_xlabel("episode")
-    ax.set_ylabel("return (10-episode average)")
+    ax.set_ylabel("return")
     ax.set_title(title or "BipedalWalker-v3")
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right", fontsize=8)
