@@ -104,6 +104,7 @@ BAD_VALUES = [
     ("schedule=linear schedule.min_reward.end=3", "schedule.min_reward.end=3"),
     ("schedule=linear schedule.lr.horizon_scale=0", "schedule.lr.horizon_scale=0"),
     ("device=tpu", "device=tpu"),
+    ("replay.capacity=500 agent.learning_starts=1000", "agent.learning_starts=1000"),
     ("+agent.lrr=1", "agent.lrr"),
 ]
 

@@ -224,6 +224,11 @@ class TrainConfig:
                 f"agent.batch_size={self.agent.batch_size}: must not exceed "
                 f"replay.capacity={self.replay.capacity}"
             )
+        if self.agent.learning_starts > self.replay.capacity:
+            raise ConfigError(
+                f"agent.learning_starts={self.agent.learning_starts}: must not exceed "
+                f"replay.capacity={self.replay.capacity} (updates would never start)"
+            )
         batch_end = self.schedule.batch_size.end
         if batch_end is not None and batch_end > self.replay.capacity:
             raise ConfigError(

@@ -140,3 +140,24 @@ def resident_memory_mb() -> float:
         import resource
 
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3
+
+
+def truncate_csv(path: str | Path, column: str, last: float) -> None:
+    """Drops the rows of a CSV log whose ``column`` exceeds ``last`` (rows after a checkpoint).
+
+    A resumed run continues from its checkpoint, which may be older than its logs (a hard kill
+    between checkpoints, a NaN stop); its rows after that point are written again.
+    """
+    path = Path(path)
+    if not path.is_file():
+        return
+    with open(path, newline="") as file:
+        reader = csv.DictReader(file)
+        fields = reader.fieldnames or []
+        rows = [row for row in reader if float(row[column]) <= last]
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "w", newline="") as file:
+        writer = csv.DictWriter(file, fieldnames=fields)
+        writer.writeheader()
+        writer.writerows(rows)
+    os.replace(tmp, path)

@@ -13,6 +13,7 @@ import shutil
 import signal
 import threading
 import time
+import warnings
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -45,6 +46,7 @@ from walker_rl.run_log import (
     Summary,
     mean_of_last_returns,
     resident_memory_mb,
+    truncate_csv,
     write_summary,
 )
 from walker_rl.schedules import build_schedule_hook
@@ -159,6 +161,12 @@ class StopRequest:
             raise KeyboardInterrupt
         self.signal = signal.Signals(signum).name
 
+    def ignore_further_signals(self) -> None:
+        """While the run is being saved, a Ctrl-C must not cut the saving short."""
+        if self._previous:
+            for sig in self._previous:
+                signal.signal(sig, signal.SIG_IGN)
+
     def __exit__(self, *exc) -> None:
         for sig, handler in self._previous.items():
             signal.signal(sig, handler)
@@ -204,8 +212,9 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
         update_credit = resume["progress"]["update_credit"]
         # the next reset starts the episode the uninterrupted run would have played next
         episode_seeder(env).episodes = summary.episodes + 1
-        if (checkpoints / "buffer").is_dir():
-            buffer.loads(checkpoints / "buffer")
+        truncate_csv(run_dir / "episodes.csv", "episode", summary.episodes)
+        truncate_csv(run_dir / "updates.csv", "frames", frames)
+        load_buffer(buffer, checkpoints / "buffer", frames)
 
     collector = Collector(
         env,
@@ -324,7 +333,10 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
                 if _should_stop(cfg, frames, summary.episodes, tracker):
                     summary.status = "finished"
                     break
+        except KeyboardInterrupt:  # a second Ctrl-C: stop now, still keep what is recorded
+            summary.status = "interrupted"
         finally:
+            stop.ignore_further_signals()
             wall_time = time.perf_counter() - start
             summary.frames, summary.updates, summary.wall_time = (
                 frames,
@@ -340,8 +352,8 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
             )
             if parameters_finite(agent):  # otherwise last.pt keeps the last finite weights
                 save_checkpoint(checkpoints / "last.pt", checkpoint_state())
-            if cfg.checkpoint.save_buffer:
-                save_buffer(buffer, checkpoints / "buffer")
+            if cfg.checkpoint.save_buffer and parameters_finite(agent):
+                save_buffer(buffer, checkpoints / "buffer", frames)
             write_summary(run_dir / "summary.json", summary)
             progress.close()
             metrics.close()
@@ -349,13 +361,33 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
     return summary
 
 
-def save_buffer(buffer, path: Path) -> None:
-    """Dumps the replay buffer beside the checkpoints, replacing the old dump only when done."""
+def save_buffer(buffer, path: Path, frames: int) -> None:
+    """Dumps the replay buffer beside the checkpoints, replacing the old dump only when done.
+
+    The dump records the frame count of the ``last.pt`` written with it, so that a resume
+    never pairs a checkpoint with a buffer from another moment.
+    """
     tmp = path.with_name(f".{path.name}.tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     buffer.dumps(tmp)
+    (tmp / "frames.txt").write_text(str(frames))
     old = path.with_name(f".{path.name}.old")
     if path.exists():
         path.rename(old)
     tmp.rename(path)
     shutil.rmtree(old, ignore_errors=True)
+
+
+def load_buffer(buffer, path: Path, frames: int) -> None:
+    """Loads the dump at ``path`` if it was written with the checkpoint at ``frames``."""
+    stamp = path / "frames.txt"
+    if not stamp.is_file():
+        return
+    if int(stamp.read_text()) != frames:
+        warnings.warn(
+            f"{path} was saved at frame {stamp.read_text()}, the checkpoint at frame {frames}; "
+            "starting with an empty replay buffer",
+            stacklevel=2,
+        )
+        return
+    buffer.loads(path)
