@@ -1,0 +1,3 @@
+- experiment=paper_hardcore
+- seed=0
+- progress=false

@@ -1,0 +1,2 @@
+- checkpoint=results/paper_normal/seed0
+- episodes=20

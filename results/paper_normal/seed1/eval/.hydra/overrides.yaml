@@ -1,0 +1,2 @@
+- checkpoint=results/paper_normal/seed1
+- episodes=20

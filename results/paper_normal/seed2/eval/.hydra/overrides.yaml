@@ -1,0 +1,2 @@
+- checkpoint=results/paper_normal/seed2
+- episodes=20

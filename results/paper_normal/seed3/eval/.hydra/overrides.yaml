@@ -1,0 +1,2 @@
+- checkpoint=results/paper_normal/seed3
+- episodes=20

@@ -1,0 +1,2 @@
+- checkpoint=results/paper_normal/seed4
+- episodes=20
