@@ -16,6 +16,7 @@ from torchrl.envs import (
     TransformedEnv,
 )
 
+from walker_rl.config import TERRAINS
 from walker_rl.transforms import MinRewardClip
 
 ENV_ID = "BipedalWalker-v3"
@@ -72,7 +73,7 @@ def make_env(
         device: where the env's tensors live.
         render: build the env with ``render_mode="rgb_array"`` so frames can be recorded.
     """
-    if terrain not in ("normal", "hardcore"):
+    if terrain not in TERRAINS:
         raise ValueError(f"terrain={terrain!r}: must be normal or hardcore")
     kwargs = {"render_mode": "rgb_array"} if render else {}
     gym_env = SeedEachEpisode(partial(gym.make, ENV_ID, hardcore=terrain == "hardcore", **kwargs))

@@ -184,7 +184,8 @@ def evaluate(config: EvalConfig, output_dir: str | Path) -> dict[str, Any]:
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
     checkpoint = resolve_checkpoint(config.checkpoint)
-    actor, state = load_actor(checkpoint, resolve_device(config.device))
+    state = load_checkpoint(checkpoint, map_location=resolve_device(config.device))
+    actor = actor_from_checkpoint(state, resolve_device(config.device))
     terrain = config.env or state["config"]["env"]["terrain"]
     seeds = [config.seed + i for i in range(config.episodes)]
     record = min(config.video_episodes, config.episodes) if config.video else 0

@@ -70,10 +70,12 @@ def resume_run(run_dir: str | Path, overrides: Sequence[str]) -> tuple[TrainConf
     for key, value in parse_overrides(overrides).items():
         if key in MAY_CHANGE:
             _assign(saved, key, value)
-        elif _lookup(saved, key) != value:
+            continue
+        own = _lookup(saved, key)
+        if own != value:
             raise ConfigError(
                 f"resume={run_dir}: {key}={value} differs from the run's own "
-                f"{key}={_lookup(saved, key) if _lookup(saved, key) is not KeyError else '(none)'}"
+                f"{key}={'(none)' if own is KeyError else own}"
                 f"; on resume only {', '.join(MAY_CHANGE[:3])} (and run settings) may change"
             )
     saved["resume"] = str(run_dir)

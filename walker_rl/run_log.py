@@ -56,6 +56,10 @@ class Summary:
     fps: float = 0.0
     status: str = "running"  # running | finished | interrupted | failed
 
+    def record_progress(self, frames: int, updates: int, wall_time: float) -> None:
+        self.frames, self.updates, self.wall_time = frames, updates, wall_time
+        self.fps = frames / max(wall_time, 1e-9)
+
 
 @dataclass
 class EpisodeTracker:

@@ -306,9 +306,7 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
                     if n < cfg.agent.random_init_episodes:
                         xavier_reinit_(agent.actor)
 
-                    summary.frames, summary.updates = frames, agent.num_updates
-                    summary.wall_time = wall_time
-                    summary.fps = frames / max(wall_time, 1e-9)
+                    summary.record_progress(frames, agent.num_updates, wall_time)
                     if summary.best_avg10 is None or avg10 > summary.best_avg10:
                         summary.best_avg10 = avg10
                         save_checkpoint(checkpoints / "best.pt", checkpoint_state())
@@ -337,13 +335,7 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
             summary.status = "interrupted"
         finally:
             stop.ignore_further_signals()
-            wall_time = time.perf_counter() - start
-            summary.frames, summary.updates, summary.wall_time = (
-                frames,
-                agent.num_updates,
-                wall_time,
-            )
-            summary.fps = frames / max(wall_time, 1e-9)
+            summary.record_progress(frames, agent.num_updates, time.perf_counter() - start)
             if summary.status == "running":
                 summary.status = "failed"
             episode_log.close()
