@@ -22,6 +22,11 @@ class TD3Agent:
     the target networks every ``policy_delay`` calls. ``exploration_policy`` is the actor
     followed by Gaussian noise of std ``sigma_a``, for the collector.
 
+    With ``compile=True`` the critic and actor losses go through ``torch.compile``; the target
+    noise becomes a 0-dim tensor changed in place, so that changing lr, tau or a noise scale
+    does not recompile. A new batch size does (TensorDict batch sizes are compile-time
+    constants), which is why ``TrainConfig`` refuses compile with a batch-size schedule.
+
     Examples:
         >>> from walker_rl.envs import make_env
         >>> env = make_env("normal", seed=0)
@@ -39,6 +44,7 @@ class TD3Agent:
         action_spec: TensorSpec,
         hp: AgentConfig,
         device: str | torch.device = "cpu",
+        compile: bool = False,
     ) -> None:
         self.hp = hp
         self.device = torch.device(device)
@@ -57,8 +63,13 @@ class TD3Agent:
             loss_function="l2",
             delay_actor=True,
             delay_qvalue=True,
-            deactivate_vmap=True,  # a loop over the two critics is faster than vmap on a CPU
+            # eager: a loop over the two critics is faster than vmap on a CPU; the loop's
+            # functional calls change a global dict that torch.compile's guards watch
+            deactivate_vmap=not compile,
         )
+        if compile:
+            # a float would be baked into the compiled graph; a tensor filled in place is not
+            self.loss.policy_noise = torch.tensor(hp.sigma_t, device=self.device)
         self.loss.make_value_estimator(ValueEstimators.TD0, gamma=hp.gamma)
         with warnings.catch_warnings():  # it warns for tau > 0.5, which the paper uses
             warnings.simplefilter("ignore", UserWarning)
@@ -80,6 +91,12 @@ class TD3Agent:
         )
         self.batch_size = hp.batch_size
         self.num_updates = 0
+        self.compiled = compile
+        self._value_loss = self.loss.value_loss
+        self._actor_loss = self.loss.actor_loss
+        if compile:
+            self._value_loss = torch.compile(self.loss.value_loss)
+            self._actor_loss = torch.compile(self.loss.actor_loss)
 
     @property
     def optimizers(self) -> tuple[torch.optim.Optimizer, torch.optim.Optimizer]:
@@ -87,14 +104,14 @@ class TD3Agent:
 
     def update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
         """One gradient step on ``batch``; returns detached loss tensors (no host sync)."""
-        loss_qvalue, info = self.loss.value_loss(batch)
+        loss_qvalue, info = self._value_loss(batch)
         self.critic_optimizer.zero_grad(set_to_none=True)
         loss_qvalue.backward()
         self.critic_optimizer.step()
         self.num_updates += 1
         metrics = {"loss_qvalue": loss_qvalue.detach(), "q_mean": info["pred_value"].mean()}
         if self.num_updates % self.hp.policy_delay == 0:
-            loss_actor, _ = self.loss.actor_loss(batch)
+            loss_actor, _ = self._actor_loss(batch)
             self.actor_optimizer.zero_grad(set_to_none=True)
             loss_actor.backward()
             self.actor_optimizer.step()

@@ -196,6 +196,8 @@ class TrainConfig:
     total_frames: int = 2_000_000  # the run ends at whichever of these comes first
     total_episodes: int | None = None
     frames_per_batch: int = 1  # env steps per collector batch; updates follow each batch
+    # torch.compile the TD3 losses (seconds of compiling first; see docs/benchmarks.md)
+    compile: bool = False
     progress: bool = True  # tqdm progress bar on stderr
     env: EnvConfig = field(default_factory=EnvConfig)
     agent: AgentConfig = field(default_factory=AgentConfig)
@@ -230,6 +232,11 @@ class TrainConfig:
                 f"replay.capacity={self.replay.capacity} (updates would never start)"
             )
         batch_end = self.schedule.batch_size.end
+        if self.compile and batch_end is not None and batch_end != self.agent.batch_size:
+            raise ConfigError(
+                f"compile=true with schedule.batch_size.end={batch_end}: every new batch size "
+                "recompiles the update; use compile=false or a constant batch size"
+            )
         if batch_end is not None and batch_end > self.replay.capacity:
             raise ConfigError(
                 f"schedule.batch_size.end={batch_end}: must not exceed "

@@ -36,7 +36,10 @@ def set_exploration_sigma(noise: AdditiveGaussianModule, value: float) -> None:
 
 
 def set_target_noise(loss: TD3Loss, value: float) -> None:
-    loss.policy_noise = value
+    if isinstance(loss.policy_noise, torch.Tensor):  # compiled agents: change it in place
+        loss.policy_noise.fill_(value)
+    else:
+        loss.policy_noise = value
 
 
 def set_min_reward(clip: MinRewardClip, value: float) -> None:

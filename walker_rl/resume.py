@@ -23,6 +23,7 @@ MAY_CHANGE = (
     "target_avg10",
     "progress",
     "threads",
+    "compile",
     "checkpoint.every_episodes",
     "checkpoint.save_buffer",
     "logger.update_every",

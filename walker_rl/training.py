@@ -188,7 +188,9 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
     env = make_env(cfg.env.terrain, seed=cfg.seed, min_reward=cfg.env.min_reward, device="cpu")
     clip = reward_clip_of(env)
     observation_size = env.observation_spec["observation"].shape[-1]
-    agent = TD3Agent(observation_size, env.action_spec, cfg.agent, device=device)
+    agent = TD3Agent(
+        observation_size, env.action_spec, cfg.agent, device=device, compile=cfg.compile
+    )
     buffer = make_replay_buffer(cfg.replay.capacity, cfg.replay.sampler, cfg.replay.fade, device)
     knobs = make_knobs(agent, clip)
     schedule = build_schedule_hook(cfg.schedule, read_knobs(agent, clip), knobs)

@@ -1,0 +1,4 @@
+- experiment=paper_hardcore
+- seed=1
+- progress=false
+- checkpoint.save_buffer=true

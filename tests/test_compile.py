@@ -1,0 +1,86 @@
+"""``compile=true``: the compiled TD3 update computes what the eager one does, and scheduled
+values change without recompiling."""
+
+import pytest
+import torch
+import torch._dynamo
+import torch._inductor.config
+from torch._dynamo.utils import counters
+
+from walker_rl.agent import TD3Agent
+from walker_rl.config import AgentConfig, ConfigError, ParamSchedule, ScheduleConfig, TrainConfig
+from walker_rl.envs import make_env
+from walker_rl.knobs import make_knobs
+from walker_rl.replay import make_replay_buffer
+from walker_rl.training import STORED_KEYS
+
+HP = AgentConfig(hidden_sizes=[32, 32])
+
+
+@pytest.fixture(scope="module")
+def normal_env():
+    return make_env("normal", seed=0)
+
+
+@pytest.fixture(scope="module")
+def buffer(normal_env):
+    agent = TD3Agent(24, normal_env.action_spec, HP)
+    with torch.no_grad():
+        rollout = normal_env.rollout(400, agent.exploration_policy, break_when_any_done=False)
+    buffer = make_replay_buffer(1000)
+    buffer.extend(rollout.select(*STORED_KEYS))
+    return buffer
+
+
+def flat_parameters(agent: TD3Agent) -> torch.Tensor:
+    return torch.cat([p.detach().flatten() for p in agent.loss.parameters()])
+
+
+def test_compiled_update_matches_eager(normal_env, buffer):
+    torch.manual_seed(0)
+    eager = TD3Agent(24, normal_env.action_spec, HP)
+    torch.manual_seed(0)
+    compiled = TD3Agent(24, normal_env.action_spec, HP, compile=True)
+    assert torch.equal(flat_parameters(eager), flat_parameters(compiled))
+    # inductor draws its own random numbers unless told to use eager's generator
+    with torch._inductor.config.patch(fallback_random=True):
+        for step in range(4):  # two critic-only and two critic + actor updates
+            batch = buffer.sample(64)
+            torch.manual_seed(step)
+            eager_losses = eager.update(batch.clone())
+            torch.manual_seed(step)
+            compiled_losses = compiled.update(batch.clone())
+            assert eager_losses.keys() == compiled_losses.keys()
+            for name, value in eager_losses.items():
+                torch.testing.assert_close(compiled_losses[name], value, rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(
+        flat_parameters(compiled), flat_parameters(eager), rtol=1e-5, atol=1e-6
+    )
+    assert not torch.equal(
+        flat_parameters(eager), flat_parameters(TD3Agent(24, normal_env.action_spec, HP))
+    )
+
+
+def test_scheduled_values_do_not_recompile(normal_env, buffer):
+    agent = TD3Agent(24, normal_env.action_spec, HP, compile=True)
+    for _ in range(2):  # the critic and the actor loss compile once each
+        agent.update(buffer.sample(agent.batch_size))
+    graphs = counters["stats"]["unique_graphs"]
+    knobs = make_knobs(agent, clip=None)
+    with torch._dynamo.config.patch(error_on_recompile=True):
+        for value in (0.05, 0.3):
+            knobs["lr"](value * 1e-3)
+            knobs["tau"](value)
+            knobs["sigma_a"](value)
+            knobs["sigma_t"](value)
+            for _ in range(2):
+                agent.update(buffer.sample(agent.batch_size))
+    assert counters["stats"]["unique_graphs"] == graphs
+    assert float(agent.loss.policy_noise) == pytest.approx(0.3)
+
+
+def test_compile_refuses_a_batch_size_schedule():
+    schedule = ScheduleConfig(batch_size=ParamSchedule(kind="linear", end=512))
+    with pytest.raises(ConfigError, match="compile=true with schedule.batch_size.end=512"):
+        TrainConfig(compile=True, schedule=schedule)
+    TrainConfig(compile=True)  # a constant batch size is fine

@@ -1,0 +1,6 @@
+"""Throughput benchmark of the training pipeline: ``python -m walker_rl.bench [--quick]``.
+
+Every figure is measured in one command on one machine, with the same network sizes, batch
+size and one update per frame, so that the ratios between them mean something. See
+docs/benchmarks.md for the figures measured here and how to read them.
+"""

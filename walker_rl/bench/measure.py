@@ -1,0 +1,292 @@
+"""The benchmark's measurements, one function per figure, each returning plain numbers.
+
+Each timed function runs ``repeats`` times and reports the median, after a warm-up that is
+not timed. Network sizes, batch size and settings come from ``BenchSettings``.
+"""
+
+from __future__ import annotations
+
+import statistics
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import gymnasium as gym
+import torch
+from tensordict import TensorDict
+from torch.utils.flop_counter import FlopCounterMode
+from torchrl.collectors import Collector
+from torchrl.data import LazyTensorStorage, RandomSampler, TensorDictReplayBuffer
+
+from walker_rl.agent import TD3Agent
+from walker_rl.bench.plain_td3 import PlainTD3
+from walker_rl.config import AgentConfig, LoggerConfig, TrainConfig
+from walker_rl.envs import ENV_ID, make_env
+from walker_rl.replay import FadeSampler, make_replay_buffer
+from walker_rl.run_log import resident_memory_mb
+from walker_rl.training import train
+
+OBSERVATION_SIZE, ACTION_SIZE = 24, 4  # BipedalWalker-v3
+
+
+@dataclass(frozen=True)
+class BenchSettings:
+    hidden_sizes: tuple[int, ...] = (400, 300)
+    batch_size: int = 100
+    repeats: int = 3  # each timed figure is the median of this many runs
+    env_steps: int = 5000  # raw env steps per run
+    collector_frames: int = 2000  # collector frames per run
+    updates: int = 200  # gradient updates per run
+    e2e_frames: int = 2000  # frames of each end-to-end training run
+    e2e_repeats: int = 2  # end-to-end runs per implementation (they alternate)
+    sampler_items: int = 2_000_000  # stored transitions for the sampler and memory figures
+    samples: int = 2000  # buffer.sample calls per sampler run
+
+
+def median_of(repeats: int, run: Callable[[], float]) -> float:
+    return statistics.median(run() for _ in range(repeats))
+
+
+def rate(count: int, seconds: float) -> float:
+    return count / seconds if seconds > 0 else float("inf")
+
+
+def env_steps_per_second(s: BenchSettings, terrain: str = "normal") -> float:
+    """Raw Gymnasium steps/s with random actions: the floor any collection pays."""
+    env = gym.make(ENV_ID, hardcore=terrain == "hardcore")
+    env.reset(seed=0)
+    env.action_space.seed(0)
+
+    def run() -> float:
+        start = time.perf_counter()
+        for _ in range(s.env_steps):
+            _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+            if terminated or truncated:
+                env.reset()
+        return rate(s.env_steps, time.perf_counter() - start)
+
+    result = median_of(s.repeats, run)
+    env.close()
+    return result
+
+
+def _agent(s: BenchSettings, env=None, compile: bool = False) -> TD3Agent:
+    env = env if env is not None else make_env("normal", seed=0)
+    hp = AgentConfig(hidden_sizes=list(s.hidden_sizes), batch_size=s.batch_size)
+    return TD3Agent(OBSERVATION_SIZE, env.action_spec, hp, compile=compile)
+
+
+def collector_frames_per_second(s: BenchSettings, frames_per_batch: int = 1) -> float:
+    """The pipeline's collection alone: TorchRL ``Collector`` with the noisy actor."""
+    env = make_env("normal", seed=0)
+    agent = _agent(s, env)
+
+    def run() -> float:
+        collector = Collector(
+            env,
+            agent.exploration_policy,
+            frames_per_batch=frames_per_batch,
+            total_frames=s.collector_frames,
+            auto_register_policy_transforms=False,
+        )
+        start = time.perf_counter()
+        frames = sum(batch.numel() for batch in collector)
+        seconds = time.perf_counter() - start
+        collector.shutdown()
+        return rate(frames, seconds)
+
+    return median_of(s.repeats, run)
+
+
+def random_transitions(n: int, generator: torch.Generator | None = None) -> TensorDict:
+    """``n`` transitions shaped like BipedalWalker's (values do not matter for timing)."""
+    shape = (n,)
+
+    def randn(*size: int) -> torch.Tensor:
+        return torch.randn(*shape, *size, generator=generator)
+
+    return TensorDict(
+        {
+            "observation": randn(OBSERVATION_SIZE),
+            "action": randn(ACTION_SIZE).clamp_(-1, 1),
+            "next": {
+                "observation": randn(OBSERVATION_SIZE),
+                "reward": randn(1),
+                "done": torch.zeros(*shape, 1, dtype=torch.bool),
+                "terminated": torch.zeros(*shape, 1, dtype=torch.bool),
+            },
+        },
+        batch_size=shape,
+    )
+
+
+def update_steps_per_second(
+    s: BenchSettings, batch_size: int, sampler: str, compile: bool = False
+) -> float:
+    """The pipeline's ``buffer.sample`` + ``TD3Agent.update``, as the training loop calls them."""
+    agent = _agent(s, compile=compile)
+    buffer = make_replay_buffer(100_000, sampler)
+    buffer.extend(random_transitions(20_000, torch.Generator().manual_seed(0)))
+    for _ in range(10 if not compile else 20):  # compiling happens here, untimed
+        agent.update(buffer.sample(batch_size))
+
+    def run() -> float:
+        start = time.perf_counter()
+        for _ in range(s.updates):
+            agent.update(buffer.sample(batch_size))
+        return rate(s.updates, time.perf_counter() - start)
+
+    return median_of(s.repeats, run)
+
+
+def _plain_batch(batch_size: int, generator: torch.Generator) -> list[torch.Tensor]:
+    data = random_transitions(batch_size, generator)
+    return [
+        data["observation"],
+        data["action"],
+        data["next", "reward"],
+        data["next", "observation"],
+        data["next", "terminated"].float(),
+    ]
+
+
+def plain_update_steps_per_second(s: BenchSettings, batch_size: int) -> float:
+    """The no-framework reference: ``PlainTD3.update`` on tensors indexed from a flat store."""
+    td3 = PlainTD3(OBSERVATION_SIZE, ACTION_SIZE, s.hidden_sizes)
+    store = _plain_batch(20_000, torch.Generator().manual_seed(0))
+
+    def sample() -> list[torch.Tensor]:
+        index = torch.randint(0, 20_000, (batch_size,))
+        return [column[index] for column in store]
+
+    for _ in range(10):
+        td3.update(*sample())
+
+    def run() -> float:
+        start = time.perf_counter()
+        for _ in range(s.updates):
+            td3.update(*sample())
+        return rate(s.updates, time.perf_counter() - start)
+
+    return median_of(s.repeats, run)
+
+
+def flops_per_update(s: BenchSettings, batch_size: int) -> float:
+    """FLOPs of one TD3 update (mean over a critic-only and a critic+actor step)."""
+    td3 = PlainTD3(OBSERVATION_SIZE, ACTION_SIZE, s.hidden_sizes)
+    batch = _plain_batch(batch_size, torch.Generator().manual_seed(0))
+    counter = FlopCounterMode(display=False)
+    with counter:
+        td3.update(*batch)
+        td3.update(*batch)
+    return counter.get_total_flops() / 2
+
+
+def matmul_gflops(s: BenchSettings, size: int = 1024) -> float:
+    """Dense float32 ``size`` x ``size`` matrix products per second, in GFLOP/s."""
+    a, b = torch.randn(size, size), torch.randn(size, size)
+    count = 20
+    for _ in range(3):
+        a @ b
+
+    def run() -> float:
+        start = time.perf_counter()
+        for _ in range(count):
+            a @ b
+        return 2 * size**3 * count / (time.perf_counter() - start) / 1e9
+
+    return median_of(s.repeats, run)
+
+
+def train_loop_frames_per_second(s: BenchSettings, frames_per_batch: int = 1) -> float:
+    """``walker_rl.training.train`` end to end (collect, store, update, log) on normal."""
+    config = TrainConfig(
+        total_frames=s.e2e_frames,
+        frames_per_batch=frames_per_batch,
+        progress=False,
+        agent=AgentConfig(hidden_sizes=list(s.hidden_sizes), batch_size=s.batch_size),
+        logger=LoggerConfig(backend="none"),
+    )
+    with tempfile.TemporaryDirectory() as run_dir:
+        start = time.perf_counter()
+        summary = train(config, run_dir)
+        return rate(summary.frames, time.perf_counter() - start)
+
+
+def sb3_frames_per_second(s: BenchSettings) -> float | None:
+    """Stable-Baselines3's TD3 with the same settings; None when it is not installed."""
+    try:
+        from stable_baselines3 import TD3
+    except ImportError:
+        return None
+    env = gym.make(ENV_ID)
+    model = TD3(
+        "MlpPolicy",
+        env,
+        learning_rate=3e-4,
+        buffer_size=1_000_000,  # as train.py's replay.capacity
+        learning_starts=100,
+        batch_size=s.batch_size,
+        tau=0.05,
+        gamma=0.99,
+        train_freq=1,
+        gradient_steps=1,
+        policy_delay=2,
+        target_policy_noise=0.2,
+        target_noise_clip=0.5,
+        policy_kwargs={"net_arch": list(s.hidden_sizes)},
+        device="cpu",
+        seed=0,
+    )
+    start = time.perf_counter()
+    model.learn(total_timesteps=s.e2e_frames)
+    seconds = time.perf_counter() - start
+    env.close()
+    return rate(s.e2e_frames, seconds)
+
+
+def sampler_at_scale(s: BenchSettings) -> dict[str, float]:
+    """``FadeSampler`` vs TorchRL's ``RandomSampler`` on one full storage, and its memory.
+
+    Returns the microseconds per ``buffer.sample(batch_size)`` (index drawing and gathering)
+    and per index draw alone for both samplers, the process's resident memory growth when the
+    storage is filled, and the raw bytes of the stored tensors.
+    """
+    n = s.sampler_items
+    rss_before = resident_memory_mb()
+    storage = LazyTensorStorage(n)
+    uniform = TensorDictReplayBuffer(storage=storage, sampler=RandomSampler())
+    chunk = 100_000
+    generator = torch.Generator().manual_seed(0)
+    for first in range(0, n, chunk):
+        uniform.extend(random_transitions(min(chunk, n - first), generator))
+    rss_after = resident_memory_mb()
+    raw_mb = sum(t.nbytes for t in storage._storage.values(True, True)) / 1e6
+    fade_sampler = FadeSampler(7.0)
+    fade_sampler.load_state_dict({"fade": 7.0, "newest": n - 1})
+    fade = TensorDictReplayBuffer(storage=storage, sampler=fade_sampler)
+
+    def per_call_us(call: Callable[[], object]) -> float:
+        for _ in range(20):
+            call()
+
+        def run() -> float:
+            start = time.perf_counter()
+            for _ in range(s.samples):
+                call()
+            return (time.perf_counter() - start) / s.samples * 1e6
+
+        return median_of(s.repeats, run)
+
+    b = s.batch_size
+    result = {
+        "items": n,
+        "uniform_sample_us": per_call_us(lambda: uniform.sample(b)),
+        "fade_sample_us": per_call_us(lambda: fade.sample(b)),
+        "uniform_index_us": per_call_us(lambda: uniform._sampler.sample(storage, b)),
+        "fade_index_us": per_call_us(lambda: fade_sampler.sample(storage, b)),
+        "buffer_raw_mb": raw_mb,
+        "buffer_rss_mb": rss_after - rss_before,
+    }
+    return result
