@@ -3,16 +3,18 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
+from walker_rl.cli import exit_on_bad_command_line
 from walker_rl.config import ConfigError, EvalConfig, load_config, register_defaults
 
 register_defaults()
 
 
-@hydra.main(version_base="1.3", config_path="conf", config_name="eval")
+@hydra.main(version_base="1.3", config_path="conf/eval", config_name="eval")
 def main(cfg: DictConfig) -> float:
     from hydra.core.hydra_config import HydraConfig
 
@@ -30,4 +32,5 @@ def main(cfg: DictConfig) -> float:
 
 
 if __name__ == "__main__":
+    exit_on_bad_command_line(Path(__file__).resolve().parent.joinpath("conf", "eval"))
     main()

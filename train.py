@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
+from walker_rl.cli import exit_on_bad_command_line
 from walker_rl.config import ConfigError, load_train_config, register_defaults
 
 register_defaults()
@@ -67,4 +69,5 @@ def main(cfg: DictConfig) -> float | None:
 
 
 if __name__ == "__main__":
+    exit_on_bad_command_line(Path(__file__).resolve().parent.joinpath("conf"))
     main()

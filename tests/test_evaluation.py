@@ -67,6 +67,12 @@ def test_eval_json_matches_an_independent_gymnasium_rollout(trained_run, tmp_pat
     assert 0 <= report["fraction_fell"] <= 1 and report["seeds"] == [7, 9]
 
 
+def test_eval_py_plays_another_terrain(trained_run, tmp_path):
+    result = run_eval(f"checkpoint={trained_run}", "episodes=1", "env=hardcore", out_dir=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert json.loads((tmp_path / "eval.json").read_text())["terrain"] == "hardcore"
+
+
 def test_same_seed_same_numbers_and_terrain_override(trained_run):
     actor, _ = load_actor(trained_run)
     first = summarize(run_episodes(actor, "normal", [3, 4])[0])

@@ -418,7 +418,7 @@ def load_config(cls: type[T], data: Mapping[str, Any]) -> T:
 
 def register_defaults() -> None:
     """Makes the TrainConfig and EvalConfig defaults the Hydra configs ``train_defaults`` and
-    ``eval_defaults``, the bases of ``conf/config.yaml`` and ``conf/eval.yaml``.
+    ``eval_defaults``, the bases of ``conf/config.yaml`` and ``conf/eval/eval.yaml``.
 
     Stored as a plain mapping, so Hydra knows every key (any can be overridden from the
     command line) while the type and value checks stay here, with one-line messages.

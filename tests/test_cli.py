@@ -1,0 +1,66 @@
+"""Command-line mistakes Hydra would report in many lines get one line and exit code 2."""
+
+import subprocess
+import sys
+
+import pytest
+
+from walker_rl.cli import command_line_error, group_options
+from walker_rl.compose import CONF_DIR
+
+ROOT = CONF_DIR.parent
+
+
+def run(script: str, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, script, *args], cwd=ROOT, capture_output=True, text=True, timeout=120
+    )
+
+
+def test_group_options_mirror_the_conf_dirs():
+    groups = group_options(CONF_DIR)
+    assert groups["env"] == ["hardcore", "normal"]
+    assert "cosine" in groups["schedule"] and "fade" in groups["replay"]
+    assert "hydra" not in groups
+
+
+@pytest.mark.parametrize(
+    "args,expected",
+    [
+        (["env=moon"], "env=moon: no such option; choose one of hardcore, normal"),
+        (["schedule=exp"], "schedule=exp: no such option; choose one of "),
+        (["-m", "replay=uniform,lifo"], "replay=lifo: no such option; choose one of fade, uniform"),
+        (["experiment=paper"], "experiment=paper: no such option; choose one of baseline, "),
+    ],
+)
+def test_unknown_group_option_is_one_line(args, expected, tmp_path):
+    result = run("train.py", *args, f"hydra.run.dir={tmp_path / 'run'}")
+    assert result.returncode == 2
+    assert result.stderr.startswith(f"error: {expected}")
+    assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
+
+
+def test_unwritable_run_dir_is_one_line(tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a directory")
+    result = run("train.py", f"hydra.run.dir={blocker / 'run'}")
+    assert result.returncode == 2
+    assert (
+        result.stderr
+        == f"error: hydra.run.dir={blocker / 'run'}: cannot write there (Not a directory)\n"
+    )
+    assert blocker.read_text() == "not a directory"
+
+
+def test_eval_py_reports_a_bad_terrain_in_one_line(tmp_path):
+    result = run("eval.py", "checkpoint=missing.pt", "env=moon", f"hydra.run.dir={tmp_path}")
+    assert result.returncode == 2
+    assert result.stderr == "error: env=moon: must be one of normal, hardcore\n"
+
+
+def test_good_command_lines_pass(tmp_path):
+    assert command_line_error(["env=hardcore", "schedule=cosine", "replay=null"], CONF_DIR) is None
+    assert command_line_error(["-m", "seed=0,1", "env=normal,hardcore"], CONF_DIR) is None
+    assert command_line_error([f"hydra.run.dir={tmp_path / 'new' / 'run'}"], CONF_DIR) is None
+    assert (tmp_path / "new" / "run").is_dir()
+    assert command_line_error(["hparams_search=choice(optuna)"], CONF_DIR) is None

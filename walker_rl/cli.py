@@ -1,0 +1,85 @@
+"""Checks of a ``train.py``/``eval.py`` command line that Hydra would otherwise report in
+several lines of its own: an unknown config-group option and an output directory that
+cannot be written. Each problem is one line naming the key, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+# keys whose value is a directory the run writes into
+OUTPUT_DIR_KEYS = ("hydra.run.dir", "hydra.sweep.dir", "resume")
+
+
+def group_options(conf_dir: Path) -> dict[str, list[str]]:
+    """``{group: [option, ...]}`` for every config group directory of ``conf_dir``."""
+    return {
+        group.name: sorted(p.stem for p in group.glob("*.yaml"))
+        for group in sorted(conf_dir.iterdir())
+        if group.is_dir() and group.name != "hydra"
+    }
+
+
+def _overrides(argv: Sequence[str]) -> list[tuple[str, str]]:
+    pairs = []
+    for arg in argv:
+        if arg.startswith("-") or "=" not in arg:
+            continue
+        key, _, value = arg.partition("=")
+        pairs.append((key.lstrip("+~"), value))
+    return pairs
+
+
+def _sweep_values(value: str) -> list[str]:
+    """The options of ``a,b,c``; nothing for sweep functions such as ``choice(a,b)``."""
+    if "(" in value or "$" in value:
+        return []
+    return [v.strip() for v in value.split(",") if v.strip()]
+
+
+def _unwritable(directory: Path) -> str | None:
+    """Why ``directory`` cannot be created and written, or None if it can."""
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=directory):
+            pass
+    except OSError as error:
+        return error.strerror or type(error).__name__
+    return None
+
+
+def command_line_error(argv: Sequence[str], conf_dir: Path) -> str | None:
+    """The first problem of ``argv`` (overrides as typed), or None."""
+    groups = group_options(conf_dir)
+    overrides = _overrides(argv)
+    for key, value in overrides:
+        if key not in groups:
+            continue
+        for option in _sweep_values(value):
+            if option != "null" and option not in groups[key]:
+                return f"{key}={option}: no such option; choose one of {', '.join(groups[key])}"
+    given = dict(overrides)
+    for key in OUTPUT_DIR_KEYS:
+        value = given.get(key)
+        if not value or "$" in value or (key == "resume" and value == "null"):
+            continue
+        if key == "resume" and not Path(value).is_dir():
+            continue  # resume_run reports a missing run directory itself
+        reason = _unwritable(Path(value))
+        if reason:
+            return f"{key}={value}: cannot write there ({reason})"
+    if not any(given.get(k) for k in OUTPUT_DIR_KEYS[:2]) and not os.access(".", os.W_OK):
+        return f"the working directory {os.getcwd()} is not writable; give hydra.run.dir=DIR"
+    return None
+
+
+def exit_on_bad_command_line(conf_dir: Path, argv: Sequence[str] | None = None) -> None:
+    """Prints ``error: ...`` and exits 2 when ``argv`` has a problem Hydra would report."""
+    error = command_line_error(sys.argv[1:] if argv is None else argv, conf_dir)
+    if error:
+        print(f"error: {error}", file=sys.stderr)
+        sys.exit(2)
