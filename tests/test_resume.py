@@ -139,6 +139,32 @@ def test_signal_mid_run_keeps_everything_and_resume_continues(sig, tmp_path):
     assert [int(r["episode"]) for r in new_rows] == list(range(1, len(new_rows) + 1))
 
 
+def test_second_ctrl_c_ends_at_once_and_corrupts_nothing(tmp_path):
+    process = subprocess.Popen(
+        [sys.executable, "train.py", *TINY, "total_frames=100000", f"hydra.run.dir={tmp_path}"],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.time() + 120
+    while time.time() < deadline and len(episodes_or_empty(tmp_path)) < 2:
+        time.sleep(0.5)
+    process.send_signal(signal.SIGINT)
+    time.sleep(0.01)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130
+    assert "Traceback" not in stderr
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["status"] == "interrupted"
+    rows = episodes(tmp_path)
+    assert len(rows) == summary["episodes"] >= 2
+    assert all(None not in row.values() and "" not in row.values() for row in rows)
+    state = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
+    assert state["summary"]["episodes"] == len(rows)
+
+
 def episodes_or_empty(run_dir):
     try:
         return episodes(run_dir)
