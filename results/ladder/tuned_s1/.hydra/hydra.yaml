@@ -86,17 +86,17 @@ hydra:
     - hydra.sweep.subdir=${experiment}_s${seed}
     - hydra.mode=MULTIRUN
     task:
-    - seed=0
-    - experiment=fade_random_init
+    - seed=1
+    - experiment=tuned
     - total_episodes=100
     - target_avg10=300
     - progress=False
   job:
     name: train
     chdir: false
-    override_dirname: experiment=fade_random_init,progress=False,seed=0,target_avg10=300,total_episodes=100
-    id: '2'
-    num: 2
+    override_dirname: experiment=tuned,progress=False,seed=1,target_avg10=300,total_episodes=100
+    id: '4'
+    num: 4
     config_name: config
     env_set: {}
     env_copy: []
@@ -119,14 +119,14 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /work/main/results/ladder/fade_random_init_s0
+    output_dir: /work/main/results/ladder/tuned_s1
     choices:
       hparams_search: null
-      experiment: fade_random_init
+      experiment: tuned
       logger: csv
       schedule: none
       env: normal
-      replay: fade
+      replay: uniform
       hydra/env: default
       hydra/callbacks: null
       hydra/job_logging: none

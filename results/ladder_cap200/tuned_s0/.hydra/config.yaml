@@ -2,12 +2,13 @@ seed: 0
 device: auto
 threads: 1
 total_frames: 2000000
-total_episodes: 100
+total_episodes: 200
 frames_per_batch: 1
+compile: false
 progress: false
 env:
   terrain: normal
-  min_reward: -10.0
+  min_reward: -100.0
   recipe:
     lr: 0.000526
     lr_end: 1.0e-05
@@ -39,9 +40,9 @@ agent:
   batch_size: 100
   updates_per_frame: 1.0
   learning_starts: 100
-  random_init_episodes: 5
+  random_init_episodes: 0
 replay:
-  sampler: fade
+  sampler: uniform
   capacity: 1000000
   fade: 7.0
 schedule:
@@ -87,4 +88,4 @@ checkpoint:
 target_avg10: 300
 resume: null
 objective_episodes: 200
-experiment: fade_random_init
+experiment: tuned

@@ -1,9 +1,10 @@
-seed: 0
+seed: 1
 device: auto
 threads: 1
 total_frames: 2000000
 total_episodes: 100
 frames_per_batch: 1
+compile: false
 progress: false
 env:
   terrain: normal
@@ -29,8 +30,8 @@ agent:
   hidden_sizes:
   - 400
   - 300
-  lr: 0.00526
-  tau: 0.25
+  lr: 0.0003
+  tau: 0.05
   gamma: 0.99
   sigma_a: 0.1
   sigma_t: 0.2
@@ -87,4 +88,4 @@ checkpoint:
 target_avg10: 300
 resume: null
 objective_episodes: 200
-experiment: tuned
+experiment: baseline
