@@ -3,12 +3,14 @@
 Each argument is a run directory (holding ``episodes.csv``) or a folder of them, such as a
 Hydra multirun directory; runs are grouped by their parent folder name, or by ``--label``.
 One run is drawn as its episode returns with the 10-episode average on top; several runs of a
-group as the mean 10-episode average with a band from the lowest to the highest seed.
+group as the mean 10-episode average with a band from the lowest to the highest seed, over
+the runs still going at each episode (a run that stopped at its target holds its last value).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -38,6 +40,15 @@ def _curves(run: Path) -> tuple[np.ndarray, np.ndarray]:
     return np.array([r["return"] for r in rows]), np.array([r["avg10"] for r in rows])
 
 
+def _reached_target(run: Path) -> bool:
+    """Whether the run stopped because its 10-episode average reached ``target_avg10``."""
+    summary = run / "summary.json"
+    if not summary.is_file():
+        return False
+    data = json.loads(summary.read_text())
+    return data.get("status") == "finished" and data.get("first_episode_avg10_300") is not None
+
+
 def plot_runs(groups: dict[str, list[Path]], output: str | Path, title: str | None = None) -> Path:
     """Draws ``groups`` (label -> run directories) into the PNG ``output``."""
     import matplotlib
@@ -56,13 +67,23 @@ def plot_runs(groups: dict[str, list[Path]], output: str | Path, title: str | No
             ax.plot(episodes, avg10, color=color, lw=1.8, label=f"{label} (10-episode average)")
             continue
         length = max(len(avg10) for _, avg10 in curves)
-        # a run that stopped early (reached its target) holds its last average
-        padded = np.array([np.pad(a, (0, length - len(a)), mode="edge") for _, a in curves])
+        # a run that stopped at its target holds its last average; one cut short (a cap,
+        # an interrupt) leaves the mean and band to the runs still going
+        padded = np.array(
+            [
+                np.pad(a, (0, length - len(a)), mode="edge")
+                if _reached_target(run)
+                else np.pad(a, (0, length - len(a)), constant_values=np.nan)
+                for run, (_, a) in zip(runs, curves, strict=True)
+            ]
+        )
         episodes = np.arange(1, length + 1)
-        ax.fill_between(episodes, padded.min(0), padded.max(0), color=color, alpha=0.2)
+        ax.fill_between(
+            episodes, np.nanmin(padded, 0), np.nanmax(padded, 0), color=color, alpha=0.2
+        )
         ax.plot(
             episodes,
-            padded.mean(0),
+            np.nanmean(padded, 0),
             color=color,
             lw=1.8,
             label=f"{label}: mean of {len(runs)} seeds (band: min-max)",
