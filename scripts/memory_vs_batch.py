@@ -1,0 +1,41 @@
+"""Resident memory of the update loop at growing batch sizes: does it level off at each?
+
+    python scripts/memory_vs_batch.py [--updates 300]
+
+Runs ``buffer.sample`` + ``TD3Agent.update`` (400-300 networks) ``--updates`` times per step
+over batch sizes 100, 100, 160, 160, 100, 160, 250, 250 and prints the process's resident
+memory after each step. A leak grows at a fixed batch size; allocator caching of larger
+temporary tensors grows only when the batch does.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import torch
+
+from walker_rl.bench.measure import BenchSettings, _agent, random_transitions
+from walker_rl.replay import make_replay_buffer
+from walker_rl.run_log import resident_memory_mb
+
+BATCH_SIZES = (100, 100, 160, 160, 100, 160, 250, 250)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--updates", type=int, default=300)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    agent = _agent(BenchSettings())
+    buffer = make_replay_buffer(100_000)
+    buffer.extend(random_transitions(50_000, torch.Generator().manual_seed(0)))
+    print("| step | batch size | RSS MB |")
+    print("|---|---|---|")
+    for step, batch_size in enumerate(BATCH_SIZES, 1):
+        for _ in range(args.updates):
+            agent.update(buffer.sample(batch_size))
+        print(f"| {step} | {batch_size} | {resident_memory_mb():.1f} |")
+
+
+if __name__ == "__main__":
+    main()
