@@ -14,7 +14,7 @@ import argparse
 
 import torch
 
-from walker_rl.bench.measure import BenchSettings, _agent, random_transitions
+from walker_rl.bench.measure import BenchSettings, bench_agent, random_transitions
 from walker_rl.replay import make_replay_buffer
 from walker_rl.run_log import resident_memory_mb
 
@@ -26,7 +26,7 @@ def main() -> None:
     parser.add_argument("--updates", type=int, default=300)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    agent = _agent(BenchSettings())
+    agent = bench_agent(BenchSettings())
     buffer = make_replay_buffer(100_000)
     buffer.extend(random_transitions(50_000, torch.Generator().manual_seed(0)))
     print("| step | batch size | RSS MB |")

@@ -16,12 +16,12 @@ import time
 
 import torch
 
-from walker_rl.bench.measure import BenchSettings, _agent, random_transitions
+from walker_rl.bench.measure import BenchSettings, bench_agent, random_transitions
 from walker_rl.replay import make_replay_buffer
 
 
 def variant(name: str, settings: BenchSettings):
-    agent = _agent(settings)
+    agent = bench_agent(settings)
     if name == "vmap critics":
         agent.loss.deactivate_vmap = False
         agent.loss._make_vmap()

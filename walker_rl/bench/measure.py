@@ -71,7 +71,8 @@ def env_steps_per_second(s: BenchSettings, terrain: str = "normal") -> float:
     return result
 
 
-def _agent(s: BenchSettings, env=None, compile: bool = False) -> TD3Agent:
+def bench_agent(s: BenchSettings, env=None, compile: bool = False) -> TD3Agent:
+    """A TD3Agent with the benchmark's network sizes and batch size."""
     env = env if env is not None else make_env("normal", seed=0)
     hp = AgentConfig(hidden_sizes=list(s.hidden_sizes), batch_size=s.batch_size)
     return TD3Agent(OBSERVATION_SIZE, env.action_spec, hp, compile=compile)
@@ -80,7 +81,7 @@ def _agent(s: BenchSettings, env=None, compile: bool = False) -> TD3Agent:
 def collector_frames_per_second(s: BenchSettings, frames_per_batch: int = 1) -> float:
     """The pipeline's collection alone: TorchRL ``Collector`` with the noisy actor."""
     env = make_env("normal", seed=0)
-    agent = _agent(s, env)
+    agent = bench_agent(s, env)
 
     def run() -> float:
         collector = Collector(
@@ -125,7 +126,7 @@ def update_steps_per_second(
     s: BenchSettings, batch_size: int, sampler: str, compile: bool = False
 ) -> float:
     """The pipeline's ``buffer.sample`` + ``TD3Agent.update``, as the training loop calls them."""
-    agent = _agent(s, compile=compile)
+    agent = bench_agent(s, compile=compile)
     buffer = make_replay_buffer(100_000, sampler)
     buffer.extend(random_transitions(20_000, torch.Generator().manual_seed(0)))
     for _ in range(10 if not compile else 20):  # compiling happens here, untimed
