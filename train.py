@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 import sys
 from pathlib import Path
 
@@ -28,6 +29,8 @@ def fail(message: str, code: int) -> None:
     print(f"error: {message}", file=sys.stderr)
     if HydraConfig.get().mode == RunMode.MULTIRUN:
         raise JobFailed(message)
+    # everything is saved; a late Ctrl-C must not print a traceback while Python exits
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     sys.exit(code)
 
 
