@@ -100,18 +100,24 @@ def test_a_new_run_refuses_to_clobber_an_old_one(tmp_path):
     assert (tmp_path / "episodes.csv").read_text() == before
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_signal_mid_run_keeps_everything_and_resume_continues(sig, tmp_path):
+def start_run_past_two_episodes(run_dir):
+    """A long ``train.py`` run in a subprocess, returned once it has logged two episodes."""
     process = subprocess.Popen(
-        [sys.executable, "train.py", *TINY, "total_frames=100000", f"hydra.run.dir={tmp_path}"],
+        [sys.executable, "train.py", *TINY, "total_frames=100000", f"hydra.run.dir={run_dir}"],
         cwd=ROOT,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
     deadline = time.time() + 120
-    while time.time() < deadline and len(episodes_or_empty(tmp_path)) < 2:
+    while time.time() < deadline and len(episodes_or_empty(run_dir)) < 2:
         time.sleep(0.5)
+    return process
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_signal_mid_run_keeps_everything_and_resume_continues(sig, tmp_path):
+    process = start_run_past_two_episodes(tmp_path)
     process.send_signal(sig)
     _, stderr = process.communicate(timeout=120)
     assert process.returncode == 130
@@ -140,16 +146,7 @@ def test_signal_mid_run_keeps_everything_and_resume_continues(sig, tmp_path):
 
 
 def test_second_ctrl_c_ends_at_once_and_corrupts_nothing(tmp_path):
-    process = subprocess.Popen(
-        [sys.executable, "train.py", *TINY, "total_frames=100000", f"hydra.run.dir={tmp_path}"],
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    deadline = time.time() + 120
-    while time.time() < deadline and len(episodes_or_empty(tmp_path)) < 2:
-        time.sleep(0.5)
+    process = start_run_past_two_episodes(tmp_path)
     process.send_signal(signal.SIGINT)
     time.sleep(0.01)
     process.send_signal(signal.SIGINT)

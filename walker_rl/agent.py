@@ -91,12 +91,9 @@ class TD3Agent:
         )
         self.batch_size = hp.batch_size
         self.num_updates = 0
-        self.compiled = compile
-        self._value_loss = self.loss.value_loss
-        self._actor_loss = self.loss.actor_loss
-        if compile:
-            self._value_loss = torch.compile(self.loss.value_loss)
-            self._actor_loss = torch.compile(self.loss.actor_loss)
+        compiled = torch.compile if compile else (lambda fn: fn)
+        self._value_loss = compiled(self.loss.value_loss)
+        self._actor_loss = compiled(self.loss.actor_loss)
 
     @property
     def optimizers(self) -> tuple[torch.optim.Optimizer, torch.optim.Optimizer]:

@@ -21,7 +21,7 @@ from torchrl.data import LazyTensorStorage, RandomSampler, TensorDictReplayBuffe
 
 from walker_rl.agent import TD3Agent
 from walker_rl.bench.plain_td3 import PlainTD3
-from walker_rl.config import AgentConfig, LoggerConfig, TrainConfig
+from walker_rl.config import AgentConfig, LoggerConfig, ReplayConfig, TrainConfig
 from walker_rl.envs import ENV_ID, make_env
 from walker_rl.replay import FadeSampler, make_replay_buffer
 from walker_rl.run_log import resident_memory_mb
@@ -43,9 +43,27 @@ class BenchSettings:
     sampler_items: int = 2_000_000  # stored transitions for the sampler and memory figures
     samples: int = 2000  # buffer.sample calls per sampler run
 
+    def agent_config(self) -> AgentConfig:
+        """The hyperparameters every implementation runs with: train.py's, at these sizes."""
+        return AgentConfig(hidden_sizes=list(self.hidden_sizes), batch_size=self.batch_size)
+
 
 def median_of(repeats: int, run: Callable[[], float]) -> float:
     return statistics.median(run() for _ in range(repeats))
+
+
+def calls_per_second(call: Callable[[], object], calls: int, repeats: int, warmup: int) -> float:
+    """Median rate of ``call`` over ``repeats`` runs of ``calls`` calls, after ``warmup``."""
+    for _ in range(warmup):
+        call()
+
+    def run() -> float:
+        start = time.perf_counter()
+        for _ in range(calls):
+            call()
+        return rate(calls, time.perf_counter() - start)
+
+    return median_of(repeats, run)
 
 
 def rate(count: int, seconds: float) -> float:
@@ -74,8 +92,7 @@ def env_steps_per_second(s: BenchSettings, terrain: str = "normal") -> float:
 def bench_agent(s: BenchSettings, env=None, compile: bool = False) -> TD3Agent:
     """A TD3Agent with the benchmark's network sizes and batch size."""
     env = env if env is not None else make_env("normal", seed=0)
-    hp = AgentConfig(hidden_sizes=list(s.hidden_sizes), batch_size=s.batch_size)
-    return TD3Agent(OBSERVATION_SIZE, env.action_spec, hp, compile=compile)
+    return TD3Agent(OBSERVATION_SIZE, env.action_spec, s.agent_config(), compile=compile)
 
 
 def collector_frames_per_second(s: BenchSettings, frames_per_batch: int = 1) -> float:
@@ -129,16 +146,28 @@ def update_steps_per_second(
     agent = bench_agent(s, compile=compile)
     buffer = make_replay_buffer(100_000, sampler)
     buffer.extend(random_transitions(20_000, torch.Generator().manual_seed(0)))
-    for _ in range(10 if not compile else 20):  # compiling happens here, untimed
-        agent.update(buffer.sample(batch_size))
+    return calls_per_second(
+        lambda: agent.update(buffer.sample(batch_size)),
+        s.updates,
+        s.repeats,
+        warmup=20 if compile else 10,  # compiling happens in the warm-up, untimed
+    )
 
-    def run() -> float:
-        start = time.perf_counter()
-        for _ in range(s.updates):
-            agent.update(buffer.sample(batch_size))
-        return rate(s.updates, time.perf_counter() - start)
 
-    return median_of(s.repeats, run)
+def plain_td3(s: BenchSettings) -> PlainTD3:
+    """``PlainTD3`` with the same networks and hyperparameters as ``bench_agent``."""
+    hp = s.agent_config()
+    return PlainTD3(
+        OBSERVATION_SIZE,
+        ACTION_SIZE,
+        hp.hidden_sizes,
+        lr=hp.lr,
+        gamma=hp.gamma,
+        tau=hp.tau,
+        policy_noise=hp.sigma_t,
+        noise_clip=hp.noise_clip,
+        policy_delay=hp.policy_delay,
+    )
 
 
 def _plain_batch(batch_size: int, generator: torch.Generator) -> list[torch.Tensor]:
@@ -154,28 +183,19 @@ def _plain_batch(batch_size: int, generator: torch.Generator) -> list[torch.Tens
 
 def plain_update_steps_per_second(s: BenchSettings, batch_size: int) -> float:
     """The no-framework reference: ``PlainTD3.update`` on tensors indexed from a flat store."""
-    td3 = PlainTD3(OBSERVATION_SIZE, ACTION_SIZE, s.hidden_sizes)
+    td3 = plain_td3(s)
     store = _plain_batch(20_000, torch.Generator().manual_seed(0))
 
     def sample() -> list[torch.Tensor]:
         index = torch.randint(0, 20_000, (batch_size,))
         return [column[index] for column in store]
 
-    for _ in range(10):
-        td3.update(*sample())
-
-    def run() -> float:
-        start = time.perf_counter()
-        for _ in range(s.updates):
-            td3.update(*sample())
-        return rate(s.updates, time.perf_counter() - start)
-
-    return median_of(s.repeats, run)
+    return calls_per_second(lambda: td3.update(*sample()), s.updates, s.repeats, warmup=10)
 
 
 def flops_per_update(s: BenchSettings, batch_size: int) -> float:
     """FLOPs of one TD3 update (mean over a critic-only and a critic+actor step)."""
-    td3 = PlainTD3(OBSERVATION_SIZE, ACTION_SIZE, s.hidden_sizes)
+    td3 = plain_td3(s)
     batch = _plain_batch(batch_size, torch.Generator().manual_seed(0))
     counter = FlopCounterMode(display=False)
     with counter:
@@ -187,17 +207,8 @@ def flops_per_update(s: BenchSettings, batch_size: int) -> float:
 def matmul_gflops(s: BenchSettings, size: int = 1024) -> float:
     """Dense float32 ``size`` x ``size`` matrix products per second, in GFLOP/s."""
     a, b = torch.randn(size, size), torch.randn(size, size)
-    count = 20
-    for _ in range(3):
-        a @ b
-
-    def run() -> float:
-        start = time.perf_counter()
-        for _ in range(count):
-            a @ b
-        return 2 * size**3 * count / (time.perf_counter() - start) / 1e9
-
-    return median_of(s.repeats, run)
+    products_per_second = calls_per_second(lambda: a @ b, 20, s.repeats, warmup=3)
+    return 2 * size**3 * products_per_second / 1e9
 
 
 def train_loop_frames_per_second(s: BenchSettings, frames_per_batch: int = 1) -> float:
@@ -206,7 +217,7 @@ def train_loop_frames_per_second(s: BenchSettings, frames_per_batch: int = 1) ->
         total_frames=s.e2e_frames,
         frames_per_batch=frames_per_batch,
         progress=False,
-        agent=AgentConfig(hidden_sizes=list(s.hidden_sizes), batch_size=s.batch_size),
+        agent=s.agent_config(),
         logger=LoggerConfig(backend="none"),
     )
     with tempfile.TemporaryDirectory() as run_dir:
@@ -221,22 +232,23 @@ def sb3_frames_per_second(s: BenchSettings) -> float | None:
         from stable_baselines3 import TD3
     except ImportError:
         return None
+    hp = s.agent_config()
     env = gym.make(ENV_ID)
     model = TD3(
         "MlpPolicy",
         env,
-        learning_rate=3e-4,
-        buffer_size=1_000_000,  # as train.py's replay.capacity
-        learning_starts=100,
-        batch_size=s.batch_size,
-        tau=0.05,
-        gamma=0.99,
+        learning_rate=hp.lr,
+        buffer_size=ReplayConfig().capacity,
+        learning_starts=hp.learning_starts,
+        batch_size=hp.batch_size,
+        tau=hp.tau,
+        gamma=hp.gamma,
         train_freq=1,
         gradient_steps=1,
-        policy_delay=2,
-        target_policy_noise=0.2,
-        target_noise_clip=0.5,
-        policy_kwargs={"net_arch": list(s.hidden_sizes)},
+        policy_delay=hp.policy_delay,
+        target_policy_noise=hp.sigma_t,
+        target_noise_clip=hp.noise_clip,
+        policy_kwargs={"net_arch": list(hp.hidden_sizes)},
         device="cpu",
         seed=0,
     )
@@ -269,16 +281,7 @@ def sampler_at_scale(s: BenchSettings) -> dict[str, float]:
     fade = TensorDictReplayBuffer(storage=storage, sampler=fade_sampler)
 
     def per_call_us(call: Callable[[], object]) -> float:
-        for _ in range(20):
-            call()
-
-        def run() -> float:
-            start = time.perf_counter()
-            for _ in range(s.samples):
-                call()
-            return (time.perf_counter() - start) / s.samples * 1e6
-
-        return median_of(s.repeats, run)
+        return 1e6 / calls_per_second(call, s.samples, s.repeats, warmup=20)
 
     b = s.batch_size
     result = {
