@@ -8,7 +8,14 @@ import torch._inductor.config
 from torch._dynamo.utils import counters
 
 from walker_rl.agent import TD3Agent
-from walker_rl.config import AgentConfig, ConfigError, ParamSchedule, ScheduleConfig, TrainConfig
+from walker_rl.config import (
+    COMPILE_BACKENDS,
+    AgentConfig,
+    ConfigError,
+    ParamSchedule,
+    ScheduleConfig,
+    TrainConfig,
+)
 from walker_rl.envs import make_env
 from walker_rl.knobs import make_knobs
 from walker_rl.replay import make_replay_buffer
@@ -36,11 +43,12 @@ def flat_parameters(agent: TD3Agent) -> torch.Tensor:
     return torch.cat([p.detach().flatten() for p in agent.loss.parameters()])
 
 
-def test_compiled_update_matches_eager(normal_env, buffer):
+@pytest.mark.parametrize("backend", COMPILE_BACKENDS)
+def test_compiled_update_matches_eager(normal_env, buffer, backend):
     torch.manual_seed(0)
     eager = TD3Agent(24, normal_env.action_spec, HP)
     torch.manual_seed(0)
-    compiled = TD3Agent(24, normal_env.action_spec, HP, compile=True)
+    compiled = TD3Agent(24, normal_env.action_spec, HP, compile=True, compile_backend=backend)
     assert torch.equal(flat_parameters(eager), flat_parameters(compiled))
     # inductor draws its own random numbers unless told to use eager's generator
     with torch._inductor.config.patch(fallback_random=True):
@@ -84,3 +92,8 @@ def test_compile_refuses_a_batch_size_schedule():
     with pytest.raises(ConfigError, match="compile=true with schedule.batch_size.end=512"):
         TrainConfig(compile=True, schedule=schedule)
     TrainConfig(compile=True)  # a constant batch size is fine
+
+
+def test_an_unknown_compile_backend_is_refused():
+    with pytest.raises(ConfigError, match="compile_backend=tvm"):
+        TrainConfig(compile=True, compile_backend="tvm")

@@ -22,10 +22,11 @@ class TD3Agent:
     the target networks every ``policy_delay`` calls. ``exploration_policy`` is the actor
     followed by Gaussian noise of std ``sigma_a``, for the collector.
 
-    With ``compile=True`` the critic and actor losses go through ``torch.compile``; the target
-    noise becomes a 0-dim tensor changed in place, so that changing lr, tau or a noise scale
-    does not recompile. A new batch size does (TensorDict batch sizes are compile-time
-    constants), which is why ``TrainConfig`` refuses compile with a batch-size schedule.
+    With ``compile=True`` the critic and actor losses go through ``torch.compile`` with
+    ``compile_backend`` (``aot_eager`` or ``inductor``); the target noise becomes a 0-dim
+    tensor changed in place, so that changing lr, tau or a noise scale does not recompile.
+    A new batch size does (TensorDict batch sizes are compile-time constants), which is
+    why ``TrainConfig`` refuses compile with a batch-size schedule.
 
     Examples:
         >>> from walker_rl.envs import make_env
@@ -45,6 +46,7 @@ class TD3Agent:
         hp: AgentConfig,
         device: str | torch.device = "cpu",
         compile: bool = False,
+        compile_backend: str = "aot_eager",
     ) -> None:
         self.hp = hp
         self.device = torch.device(device)
@@ -91,9 +93,10 @@ class TD3Agent:
         )
         self.batch_size = hp.batch_size
         self.num_updates = 0
-        compiled = torch.compile if compile else (lambda fn: fn)
-        self._value_loss = compiled(self.loss.value_loss)
-        self._actor_loss = compiled(self.loss.actor_loss)
+        self._value_loss, self._actor_loss = self.loss.value_loss, self.loss.actor_loss
+        if compile:
+            self._value_loss = torch.compile(self._value_loss, backend=compile_backend)
+            self._actor_loss = torch.compile(self._actor_loss, backend=compile_backend)
 
     @property
     def optimizers(self) -> tuple[torch.optim.Optimizer, torch.optim.Optimizer]:

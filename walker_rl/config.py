@@ -21,6 +21,7 @@ SCHEDULE_KINDS = ("constant", "linear", "cosine")
 SCHEDULED_PARAMS = ("lr", "tau", "sigma_a", "sigma_t", "min_reward", "batch_size")
 LOGGERS = ("csv", "none", "wandb", "tensorboard")
 WANDB_MODES = ("online", "offline", "disabled")
+COMPILE_BACKENDS = ("aot_eager", "inductor")
 
 
 class ConfigError(ValueError):
@@ -198,6 +199,9 @@ class TrainConfig:
     frames_per_batch: int = 1  # env steps per collector batch; updates follow each batch
     # torch.compile the TD3 losses (seconds of compiling first; see docs/benchmarks.md)
     compile: bool = False
+    # aot_eager (traced graphs, ATen's kernels) | inductor (generated kernels); on a CPU
+    # aot_eager is the faster one: inductor writes the ReLU masks slowly (docs/benchmarks.md)
+    compile_backend: str = "aot_eager"
     progress: bool = True  # tqdm progress bar on stderr
     env: EnvConfig = field(default_factory=EnvConfig)
     agent: AgentConfig = field(default_factory=AgentConfig)
@@ -231,6 +235,7 @@ class TrainConfig:
                 f"agent.learning_starts={self.agent.learning_starts}: must not exceed "
                 f"replay.capacity={self.replay.capacity} (updates would never start)"
             )
+        _one_of("compile_backend", self.compile_backend, COMPILE_BACKENDS)
         batch_end = self.schedule.batch_size.end
         if self.compile and batch_end is not None and batch_end != self.agent.batch_size:
             raise ConfigError(

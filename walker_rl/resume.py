@@ -24,6 +24,7 @@ MAY_CHANGE = (
     "progress",
     "threads",
     "compile",
+    "compile_backend",
     "checkpoint.every_episodes",
     "checkpoint.save_buffer",
     "logger.update_every",

@@ -189,7 +189,12 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
     clip = reward_clip_of(env)
     observation_size = env.observation_spec["observation"].shape[-1]
     agent = TD3Agent(
-        observation_size, env.action_spec, cfg.agent, device=device, compile=cfg.compile
+        observation_size,
+        env.action_spec,
+        cfg.agent,
+        device=device,
+        compile=cfg.compile,
+        compile_backend=cfg.compile_backend,
     )
     buffer = make_replay_buffer(cfg.replay.capacity, cfg.replay.sampler, cfg.replay.fade, device)
     knobs = make_knobs(agent, clip)

@@ -21,6 +21,7 @@ import torch
 
 from walker_rl.bench import measure
 from walker_rl.bench.measure import BenchSettings
+from walker_rl.config import COMPILE_BACKENDS
 
 QUICK = BenchSettings(
     repeats=1,
@@ -55,10 +56,11 @@ def run_all(s: BenchSettings, log=print) -> dict:
             f"plain_update_per_s_b{batch_size}",
             measure.plain_update_steps_per_second(s, batch_size),
         )
-    record(
-        "update_per_s_b100_uniform_compiled",
-        measure.update_steps_per_second(s, 100, "uniform", compile=True),
-    )
+    for backend in COMPILE_BACKENDS:
+        record(
+            f"update_per_s_b100_uniform_compiled_{backend}",
+            measure.update_steps_per_second(s, 100, "uniform", compile_backend=backend),
+        )
     log("end to end (in turn)")
     ours, sb3 = [], []
     for _ in range(s.e2e_repeats):
@@ -67,6 +69,10 @@ def run_all(s: BenchSettings, log=print) -> dict:
     record("train_loop_fps", _median(ours))
     record("sb3_fps", _median(sb3))
     record("train_loop_fps_batch10", measure.train_loop_frames_per_second(s, frames_per_batch=10))
+    record(
+        "train_loop_fps_compiled",
+        measure.train_loop_frames_per_second(s, compile_backend="aot_eager"),
+    )
     log("arithmetic")
     record("flops_per_update_b100", measure.flops_per_update(s, 100))
     record("matmul_gflops_1024", measure.matmul_gflops(s, 1024))
@@ -81,10 +87,17 @@ def run_all(s: BenchSettings, log=print) -> dict:
         "update_vs_plain_b512": _ratio(
             figures["update_per_s_b512_uniform"], figures["plain_update_per_s_b512"]
         ),
-        "compiled_vs_eager_b100": _ratio(
-            figures["update_per_s_b100_uniform_compiled"], figures["update_per_s_b100_uniform"]
-        ),
+        **{
+            f"compiled_{backend}_vs_eager_b100": _ratio(
+                figures[f"update_per_s_b100_uniform_compiled_{backend}"],
+                figures["update_per_s_b100_uniform"],
+            )
+            for backend in COMPILE_BACKENDS
+        },
         "train_loop_vs_sb3": _ratio(figures["train_loop_fps"], figures["sb3_fps"]),
+        "train_loop_compiled_vs_sb3": _ratio(
+            figures["train_loop_fps_compiled"], figures["sb3_fps"]
+        ),
         "update_gflops_vs_matmul_peak": _ratio(
             figures["update_per_s_b100_uniform"] * figures["flops_per_update_b100"] / 1e9,
             figures["matmul_gflops_1024"],

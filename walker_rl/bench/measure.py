@@ -13,6 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import gymnasium as gym
+import numpy as np
 import torch
 from tensordict import TensorDict
 from torch.utils.flop_counter import FlopCounterMode
@@ -89,10 +90,16 @@ def env_steps_per_second(s: BenchSettings, terrain: str = "normal") -> float:
     return result
 
 
-def bench_agent(s: BenchSettings, env=None, compile: bool = False) -> TD3Agent:
-    """A TD3Agent with the benchmark's network sizes and batch size."""
+def bench_agent(s: BenchSettings, env=None, compile_backend: str | None = None) -> TD3Agent:
+    """A TD3Agent with the benchmark's sizes; compiled with ``compile_backend`` if given."""
     env = env if env is not None else make_env("normal", seed=0)
-    return TD3Agent(OBSERVATION_SIZE, env.action_spec, s.agent_config(), compile=compile)
+    return TD3Agent(
+        OBSERVATION_SIZE,
+        env.action_spec,
+        s.agent_config(),
+        compile=compile_backend is not None,
+        compile_backend=compile_backend or "aot_eager",
+    )
 
 
 def collector_frames_per_second(s: BenchSettings, frames_per_batch: int = 1) -> float:
@@ -140,17 +147,17 @@ def random_transitions(n: int, generator: torch.Generator | None = None) -> Tens
 
 
 def update_steps_per_second(
-    s: BenchSettings, batch_size: int, sampler: str, compile: bool = False
+    s: BenchSettings, batch_size: int, sampler: str, compile_backend: str | None = None
 ) -> float:
     """The pipeline's ``buffer.sample`` + ``TD3Agent.update``, as the training loop calls them."""
-    agent = bench_agent(s, compile=compile)
+    agent = bench_agent(s, compile_backend=compile_backend)
     buffer = make_replay_buffer(100_000, sampler)
     buffer.extend(random_transitions(20_000, torch.Generator().manual_seed(0)))
     return calls_per_second(
         lambda: agent.update(buffer.sample(batch_size)),
         s.updates,
         s.repeats,
-        warmup=20 if compile else 10,  # compiling happens in the warm-up, untimed
+        warmup=20 if compile_backend else 10,  # compiling happens in the warm-up, untimed
     )
 
 
@@ -211,11 +218,15 @@ def matmul_gflops(s: BenchSettings, size: int = 1024) -> float:
     return 2 * size**3 * products_per_second / 1e9
 
 
-def train_loop_frames_per_second(s: BenchSettings, frames_per_batch: int = 1) -> float:
+def train_loop_frames_per_second(
+    s: BenchSettings, frames_per_batch: int = 1, compile_backend: str | None = None
+) -> float:
     """``walker_rl.training.train`` end to end (collect, store, update, log) on normal."""
     config = TrainConfig(
         total_frames=s.e2e_frames,
         frames_per_batch=frames_per_batch,
+        compile=compile_backend is not None,
+        compile_backend=compile_backend or "aot_eager",
         progress=False,
         agent=s.agent_config(),
         logger=LoggerConfig(backend="none"),
@@ -230,10 +241,13 @@ def sb3_frames_per_second(s: BenchSettings) -> float | None:
     """Stable-Baselines3's TD3 with the same settings; None when it is not installed."""
     try:
         from stable_baselines3 import TD3
+        from stable_baselines3.common.noise import NormalActionNoise
     except ImportError:
         return None
     hp = s.agent_config()
     env = gym.make(ENV_ID)
+    # the same exploration as our collector: Gaussian noise of std sigma_a on every action
+    noise = NormalActionNoise(mean=np.zeros(ACTION_SIZE), sigma=np.full(ACTION_SIZE, hp.sigma_a))
     model = TD3(
         "MlpPolicy",
         env,
@@ -245,6 +259,7 @@ def sb3_frames_per_second(s: BenchSettings) -> float | None:
         gamma=hp.gamma,
         train_freq=1,
         gradient_steps=1,
+        action_noise=noise,
         policy_delay=hp.policy_delay,
         target_policy_noise=hp.sigma_t,
         target_noise_clip=hp.noise_clip,
