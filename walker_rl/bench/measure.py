@@ -11,6 +11,7 @@ import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -25,7 +26,7 @@ from walker_rl.bench.plain_td3 import PlainTD3
 from walker_rl.config import AgentConfig, LoggerConfig, ReplayConfig, TrainConfig
 from walker_rl.envs import ENV_ID, make_env
 from walker_rl.replay import FadeSampler, make_replay_buffer
-from walker_rl.run_log import resident_memory_mb
+from walker_rl.run_log import read_episodes, resident_memory_mb
 from walker_rl.training import train
 
 OBSERVATION_SIZE, ACTION_SIZE = 24, 4  # BipedalWalker-v3
@@ -221,7 +222,12 @@ def matmul_gflops(s: BenchSettings, size: int = 1024) -> float:
 def train_loop_frames_per_second(
     s: BenchSettings, frames_per_batch: int = 1, compile_backend: str | None = None
 ) -> float:
-    """``walker_rl.training.train`` end to end (collect, store, update, log) on normal."""
+    """``walker_rl.training.train`` end to end (collect, store, update, log) on normal.
+
+    The rate is taken from the run's own ``episodes.csv``, from the end of its first episode
+    to the end of its last, so that start-up (and compiling, with ``compile_backend``) is left
+    out as it is from a long run (a run of one episode is timed whole).
+    """
     config = TrainConfig(
         total_frames=s.e2e_frames,
         frames_per_batch=frames_per_batch,
@@ -234,7 +240,12 @@ def train_loop_frames_per_second(
     with tempfile.TemporaryDirectory() as run_dir:
         start = time.perf_counter()
         summary = train(config, run_dir)
-        return rate(summary.frames, time.perf_counter() - start)
+        seconds = time.perf_counter() - start
+        rows = read_episodes(Path(run_dir) / "episodes.csv")
+    if len(rows) < 2:
+        return rate(summary.frames, seconds)
+    first, last = rows[0], rows[-1]
+    return rate(last["frames"] - first["frames"], last["wall_time"] - first["wall_time"])
 
 
 def sb3_frames_per_second(s: BenchSettings) -> float | None:
