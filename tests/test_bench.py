@@ -5,6 +5,11 @@ import math
 import subprocess
 import sys
 
+import torch
+
+from walker_rl.bench import measure
+from walker_rl.bench.measure import BenchSettings
+
 FIGURES = {
     "env_steps_per_s",
     "collector_fps_batch1",
@@ -76,3 +81,15 @@ def test_bench_rejects_bad_threads():
     )
     assert done.returncode == 2
     assert "--threads=0: must be at least 1" in done.stderr
+
+
+def test_the_train_loop_keeps_the_benchmarks_thread_count():
+    """train() sets torch's threads from its config; the figures after it must not drop to 1."""
+    previous = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        fps = measure.train_loop_frames_per_second(BenchSettings(e2e_frames=150))
+        assert fps > 0
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(previous)

@@ -233,6 +233,7 @@ def train_loop_frames_per_second(
         frames_per_batch=frames_per_batch,
         compile=compile_backend is not None,
         compile_backend=compile_backend or "aot_eager",
+        threads=torch.get_num_threads(),  # train() sets it: keep the benchmark's
         progress=False,
         agent=s.agent_config(),
         logger=LoggerConfig(backend="none"),
