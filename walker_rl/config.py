@@ -193,7 +193,7 @@ class CheckpointConfig:
 class TrainConfig:
     seed: int = 0
     device: str = "auto"  # auto (CUDA when present) | cpu | cuda | cuda:N
-    threads: int = 1  # torch.set_num_threads; 1 is fastest for these small nets on a CPU
+    threads: int = 1  # torch.set_num_threads; 1 lets runs share cores, 2 is faster alone
     total_frames: int = 2_000_000  # the run ends at whichever of these comes first
     total_episodes: int | None = None
     frames_per_batch: int = 1  # env steps per collector batch; updates follow each batch
