@@ -41,6 +41,7 @@ RATIOS = {
     "update_vs_plain_b512",
     "compiled_aot_eager_vs_eager_b100",
     "compiled_inductor_vs_eager_b100",
+    "compiled_vs_plain_b100",
     "train_loop_vs_sb3",
     "train_loop_compiled_vs_sb3",
     "update_gflops_vs_matmul_peak",
@@ -93,3 +94,16 @@ def test_the_train_loop_keeps_the_benchmarks_thread_count():
         assert torch.get_num_threads() == 2
     finally:
         torch.set_num_threads(previous)
+
+
+def test_steady_rate_times_the_episodes_after_the_first_update():
+    rows = [
+        {"frames": 60.0, "wall_time": 1.0},  # before the first update at frame 100
+        {"frames": 150.0, "wall_time": 5.0},  # the episode in which updates (compiling) began
+        {"frames": 900.0, "wall_time": 12.0},
+        {"frames": 2000.0, "wall_time": 25.0},
+    ]
+    assert measure.steady_rate(rows, 100, 2000, 30.0) == (2000 - 150) / (25 - 5)
+    # a window under half of the run's frames falls back to the whole run
+    assert measure.steady_rate(rows[:3], 100, 2000, 30.0) == 2000 / 30.0
+    assert measure.steady_rate(rows[:1], 100, 2000, 30.0) == 2000 / 30.0

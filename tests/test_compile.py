@@ -69,8 +69,9 @@ def test_compiled_update_matches_eager(normal_env, buffer, backend):
     )
 
 
-def test_scheduled_values_do_not_recompile(normal_env, buffer):
-    agent = TD3Agent(24, normal_env.action_spec, HP, compile=True)
+@pytest.mark.parametrize("backend", COMPILE_BACKENDS)
+def test_scheduled_values_do_not_recompile(normal_env, buffer, backend):
+    agent = TD3Agent(24, normal_env.action_spec, HP, compile=True, compile_backend=backend)
     for _ in range(2):  # the critic and the actor loss compile once each
         agent.update(buffer.sample(agent.batch_size))
     graphs = counters["stats"]["unique_graphs"]

@@ -11,7 +11,7 @@ from torchrl.data import TensorSpec
 from torchrl.modules import AdditiveGaussianModule
 from torchrl.objectives import SoftUpdate, TD3Loss, ValueEstimators
 
-from walker_rl.config import AgentConfig
+from walker_rl.config import DEFAULT_COMPILE_BACKEND, AgentConfig
 from walker_rl.networks import make_actor, make_critic
 
 
@@ -46,7 +46,7 @@ class TD3Agent:
         hp: AgentConfig,
         device: str | torch.device = "cpu",
         compile: bool = False,
-        compile_backend: str = "aot_eager",
+        compile_backend: str = DEFAULT_COMPILE_BACKEND,
     ) -> None:
         self.hp = hp
         self.device = torch.device(device)

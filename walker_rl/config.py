@@ -22,6 +22,7 @@ SCHEDULED_PARAMS = ("lr", "tau", "sigma_a", "sigma_t", "min_reward", "batch_size
 LOGGERS = ("csv", "none", "wandb", "tensorboard")
 WANDB_MODES = ("online", "offline", "disabled")
 COMPILE_BACKENDS = ("aot_eager", "inductor")
+DEFAULT_COMPILE_BACKEND = COMPILE_BACKENDS[0]
 
 
 class ConfigError(ValueError):
@@ -201,7 +202,7 @@ class TrainConfig:
     compile: bool = False
     # aot_eager (traced graphs, ATen's kernels) | inductor (generated kernels); on a CPU
     # aot_eager is the faster one: inductor writes the ReLU masks slowly (docs/benchmarks.md)
-    compile_backend: str = "aot_eager"
+    compile_backend: str = DEFAULT_COMPILE_BACKEND
     progress: bool = True  # tqdm progress bar on stderr
     env: EnvConfig = field(default_factory=EnvConfig)
     agent: AgentConfig = field(default_factory=AgentConfig)

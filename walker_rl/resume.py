@@ -16,7 +16,8 @@ import yaml
 from walker_rl.checkpoint import load_checkpoint
 from walker_rl.config import ConfigError, TrainConfig, load_train_config
 
-# What may be given anew on resume: the run's length, and settings that do not change learning.
+# What may be given anew on resume: the run's length, and settings that leave the algorithm as
+# it is (threads and compiling can change float rounding, not what is computed).
 MAY_CHANGE = (
     "total_frames",
     "total_episodes",

@@ -11,6 +11,7 @@ import argparse
 import json
 import os
 import platform
+import statistics
 import sys
 import time
 import warnings
@@ -21,7 +22,7 @@ import torch
 
 from walker_rl.bench import measure
 from walker_rl.bench.measure import BenchSettings
-from walker_rl.config import COMPILE_BACKENDS
+from walker_rl.config import COMPILE_BACKENDS, DEFAULT_COMPILE_BACKEND
 
 QUICK = BenchSettings(
     repeats=1,
@@ -62,17 +63,22 @@ def run_all(s: BenchSettings, log=print) -> dict:
             measure.update_steps_per_second(s, 100, "uniform", compile_backend=backend),
         )
     log("end to end (in turn)")
-    ours, sb3 = [], []
-    for _ in range(s.e2e_repeats):
-        ours.append(measure.train_loop_frames_per_second(s))
-        sb3.append(measure.sb3_frames_per_second(s))
-    record("train_loop_fps", _median(ours))
-    record("sb3_fps", _median(sb3))
-    record("train_loop_fps_batch10", measure.train_loop_frames_per_second(s, frames_per_batch=10))
-    record(
-        "train_loop_fps_compiled",
-        measure.train_loop_frames_per_second(s, compile_backend="aot_eager"),
-    )
+    end_to_end = {
+        "train_loop_fps": lambda: measure.train_loop_frames_per_second(s),
+        "sb3_fps": lambda: measure.sb3_frames_per_second(s),
+        "train_loop_fps_batch10": lambda: measure.train_loop_frames_per_second(
+            s, frames_per_batch=10
+        ),
+        "train_loop_fps_compiled": lambda: measure.train_loop_frames_per_second(
+            s, compile_backend=DEFAULT_COMPILE_BACKEND
+        ),
+    }
+    runs: dict[str, list[float | None]] = {name: [] for name in end_to_end}
+    for _ in range(s.e2e_repeats):  # in turn, so that a slow spell hits them all
+        for name, run in end_to_end.items():
+            runs[name].append(run())
+    for name, values in runs.items():
+        record(name, _median(values))
     log("arithmetic")
     record("flops_per_update_b100", measure.flops_per_update(s, 100))
     record("matmul_gflops_1024", measure.matmul_gflops(s, 1024))
@@ -94,6 +100,10 @@ def run_all(s: BenchSettings, log=print) -> dict:
             )
             for backend in COMPILE_BACKENDS
         },
+        "compiled_vs_plain_b100": _ratio(
+            figures[f"update_per_s_b100_uniform_compiled_{DEFAULT_COMPILE_BACKEND}"],
+            figures["plain_update_per_s_b100"],
+        ),
         "train_loop_vs_sb3": _ratio(figures["train_loop_fps"], figures["sb3_fps"]),
         "train_loop_compiled_vs_sb3": _ratio(
             figures["train_loop_fps_compiled"], figures["sb3_fps"]
@@ -119,8 +129,8 @@ def run_all(s: BenchSettings, log=print) -> dict:
 
 
 def _median(values: list[float | None]) -> float | None:
-    present = sorted(v for v in values if v is not None)
-    return present[len(present) // 2] if present else None
+    present = [v for v in values if v is not None]
+    return statistics.median(present) if present else None
 
 
 def _ratio(a: float | None, b: float | None) -> float | None:

@@ -20,10 +20,17 @@ from tensordict import TensorDict
 from torch.utils.flop_counter import FlopCounterMode
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, RandomSampler, TensorDictReplayBuffer
+from torchrl.envs import EnvBase
 
 from walker_rl.agent import TD3Agent
 from walker_rl.bench.plain_td3 import PlainTD3
-from walker_rl.config import AgentConfig, LoggerConfig, ReplayConfig, TrainConfig
+from walker_rl.config import (
+    DEFAULT_COMPILE_BACKEND,
+    AgentConfig,
+    LoggerConfig,
+    ReplayConfig,
+    TrainConfig,
+)
 from walker_rl.envs import ENV_ID, make_env
 from walker_rl.replay import FadeSampler, make_replay_buffer
 from walker_rl.run_log import read_episodes, resident_memory_mb
@@ -91,7 +98,9 @@ def env_steps_per_second(s: BenchSettings, terrain: str = "normal") -> float:
     return result
 
 
-def bench_agent(s: BenchSettings, env=None, compile_backend: str | None = None) -> TD3Agent:
+def bench_agent(
+    s: BenchSettings, env: EnvBase | None = None, compile_backend: str | None = None
+) -> TD3Agent:
     """A TD3Agent with the benchmark's sizes; compiled with ``compile_backend`` if given."""
     env = env if env is not None else make_env("normal", seed=0)
     return TD3Agent(
@@ -99,7 +108,7 @@ def bench_agent(s: BenchSettings, env=None, compile_backend: str | None = None) 
         env.action_spec,
         s.agent_config(),
         compile=compile_backend is not None,
-        compile_backend=compile_backend or "aot_eager",
+        compile_backend=compile_backend or DEFAULT_COMPILE_BACKEND,
     )
 
 
@@ -224,15 +233,16 @@ def train_loop_frames_per_second(
 ) -> float:
     """``walker_rl.training.train`` end to end (collect, store, update, log) on normal.
 
-    The rate is taken from the run's own ``episodes.csv``, from the end of its first episode
-    to the end of its last, so that start-up (and compiling, with ``compile_backend``) is left
-    out as it is from a long run (a run of one episode is timed whole).
+    Timed as a long run would see it: from the end of the first episode that ends after the
+    first update (so start-up, the update-free first frames and compiling are left out) to
+    the end of the last, from the run's own ``episodes.csv``. Where that window holds less
+    than half of the run's frames (tiny runs), the whole run is timed instead.
     """
     config = TrainConfig(
         total_frames=s.e2e_frames,
         frames_per_batch=frames_per_batch,
         compile=compile_backend is not None,
-        compile_backend=compile_backend or "aot_eager",
+        compile_backend=compile_backend or DEFAULT_COMPILE_BACKEND,
         threads=torch.get_num_threads(),  # train() sets it: keep the benchmark's
         progress=False,
         agent=s.agent_config(),
@@ -243,19 +253,46 @@ def train_loop_frames_per_second(
         summary = train(config, run_dir)
         seconds = time.perf_counter() - start
         rows = read_episodes(Path(run_dir) / "episodes.csv")
-    if len(rows) < 2:
-        return rate(summary.frames, seconds)
-    first, last = rows[0], rows[-1]
-    return rate(last["frames"] - first["frames"], last["wall_time"] - first["wall_time"])
+    return steady_rate(rows, config.agent.learning_starts, summary.frames, seconds)
+
+
+def steady_rate(
+    rows: list[dict[str, float]], first_update_frame: int, frames: int, seconds: float
+) -> float:
+    """Frames/s between episode ends once updates run; the whole run's if that is too short."""
+    updating = [row for row in rows if row["frames"] > first_update_frame]
+    if len(updating) >= 2:
+        first, last = updating[0], updating[-1]
+        window_seconds = last["wall_time"] - first["wall_time"]
+        if last["frames"] - first["frames"] >= frames / 2 and window_seconds > 0:
+            return rate(int(last["frames"] - first["frames"]), window_seconds)
+    return rate(frames, seconds)
 
 
 def sb3_frames_per_second(s: BenchSettings) -> float | None:
-    """Stable-Baselines3's TD3 with the same settings; None when it is not installed."""
+    """Stable-Baselines3's TD3 with the same settings; None when it is not installed.
+
+    Timed from its first update (after ``learning_starts`` frames) to the end, as our loop is.
+    """
     try:
         from stable_baselines3 import TD3
+        from stable_baselines3.common.callbacks import BaseCallback
         from stable_baselines3.common.noise import NormalActionNoise
     except ImportError:
         return None
+
+    class _ClockFrom(BaseCallback):
+        """Notes the time at which SB3 has taken ``frame`` steps."""
+
+        def __init__(self, frame: int) -> None:
+            super().__init__()
+            self.frame, self.started = frame, time.perf_counter()
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps == self.frame:
+                self.started = time.perf_counter()
+            return True
+
     hp = s.agent_config()
     env = gym.make(ENV_ID)
     # the same exploration as our collector: Gaussian noise of std sigma_a on every action
@@ -279,11 +316,11 @@ def sb3_frames_per_second(s: BenchSettings) -> float | None:
         device="cpu",
         seed=0,
     )
-    start = time.perf_counter()
-    model.learn(total_timesteps=s.e2e_frames)
-    seconds = time.perf_counter() - start
+    clock = _ClockFrom(hp.learning_starts)
+    model.learn(total_timesteps=s.e2e_frames, callback=clock)
+    seconds = time.perf_counter() - clock.started
     env.close()
-    return rate(s.e2e_frames, seconds)
+    return rate(s.e2e_frames - hp.learning_starts, seconds)
 
 
 def sampler_at_scale(s: BenchSettings) -> dict[str, float]:
