@@ -14,7 +14,6 @@ with the plain-PyTorch update as the reference.
 
 from __future__ import annotations
 
-from walker_rl.agent import compile_loss
 from walker_rl.bench.measure import (
     BenchSettings,
     bench_agent,
@@ -23,6 +22,7 @@ from walker_rl.bench.measure import (
     plain_update_steps_per_second,
 )
 from walker_rl.bench.variants import variant_main
+from walker_rl.compiling import compile_loss
 
 STRUCTURAL = frozenset(
     {

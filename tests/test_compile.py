@@ -7,7 +7,8 @@ import torch._dynamo
 import torch._inductor.config
 from torch._dynamo.utils import counters
 
-from walker_rl.agent import TD3Agent, compile_loss
+from walker_rl.agent import TD3Agent
+from walker_rl.compiling import compile_loss
 from walker_rl.config import (
     COMPILE_BACKENDS,
     AgentConfig,
@@ -136,16 +137,47 @@ def dtypes_saved_for_backward(loss: torch.Tensor) -> set[torch.dtype]:
     return dtypes
 
 
-def test_inductor_critic_loss_saves_no_bool_masks(normal_env, buffer):
-    # a compiling agent's loss (vmap over the critics), compiled with and without compile_loss
+@pytest.mark.parametrize("method", ["value_loss", "actor_loss"])
+def test_inductor_losses_save_no_bool_masks(normal_env, buffer, method):
+    # a compiling agent's loss (vmap over the critics), compiled with and without compile_loss;
+    # the actor loss's critic pass needs no weight gradients, so by default masks are all it saves
     loss = TD3Agent(24, normal_env.action_spec, HP, compile=True).loss
     batch = buffer.sample(64)
     torch._dynamo.reset()  # compile afresh: the cache belongs to TD3Loss's code, not an agent
     try:
-        fixed = dtypes_saved_for_backward(compile_loss(loss.value_loss, "inductor")(batch)[0])
-        assert fixed == {torch.float32}
+        fixed = compile_loss(getattr(loss, method), "inductor")
+        assert dtypes_saved_for_backward(fixed(batch)[0]) == {torch.float32}
+        torch._dynamo.reset()
+        defaults = torch.compile(getattr(loss, method), backend="inductor")
+        assert torch.bool in dtypes_saved_for_backward(defaults(batch)[0])
+    finally:
+        torch._dynamo.reset()
+
+
+def gradients_arrive_in_parameter_layout(loss, compiled_value_loss, batch) -> bool:
+    """Whether every critic weight's gradient reaches autograd in the weight's own strides."""
+    arrived, handles = [], []
+    for weight in loss.qvalue_network_params.values(True, True):
+        if weight.dim() == 3:  # (critic, out, in)
+            check = lambda grad, w=weight: arrived.append(grad.stride() == w.stride())  # noqa: E731
+            handles.append(weight.register_hook(check))
+    try:
+        compiled_value_loss(batch)[0].backward()
+    finally:
+        for handle in handles:
+            handle.remove()
+    return bool(arrived) and all(arrived)
+
+
+def test_inductor_weight_gradients_need_no_layout_copy(normal_env, buffer):
+    loss = TD3Agent(24, normal_env.action_spec, HP, compile=True).loss
+    batch = buffer.sample(64)
+    torch._dynamo.reset()
+    try:
+        fixed = compile_loss(loss.value_loss, "inductor")
+        assert gradients_arrive_in_parameter_layout(loss, fixed, batch)
         torch._dynamo.reset()
         defaults = torch.compile(loss.value_loss, backend="inductor")
-        assert torch.bool in dtypes_saved_for_backward(defaults(batch)[0])
+        assert not gradients_arrive_in_parameter_layout(loss, defaults, batch)
     finally:
         torch._dynamo.reset()

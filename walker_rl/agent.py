@@ -2,18 +2,16 @@
 
 from __future__ import annotations
 
-import functools
 import warnings
-from collections.abc import Callable
 
 import torch
-import torch._functorch.config
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torchrl.data import TensorSpec
 from torchrl.modules import AdditiveGaussianModule
 from torchrl.objectives import SoftUpdate, TD3Loss, ValueEstimators
 
+from walker_rl.compiling import compile_loss
 from walker_rl.config import DEFAULT_COMPILE_BACKEND, AgentConfig
 from walker_rl.networks import make_actor, make_critic
 
@@ -26,8 +24,9 @@ class TD3Agent:
     followed by Gaussian noise of std ``sigma_a``, for the collector.
 
     With ``compile=True`` the critic and actor losses go through ``torch.compile`` with
-    ``compile_backend`` (``aot_eager`` or ``inductor``); the target noise becomes a 0-dim
-    tensor changed in place, so that changing lr, tau or a noise scale does not recompile.
+    ``compile_backend`` (``aot_eager``, or ``inductor`` with ``walker_rl.compiling``'s graph
+    pass); the target noise becomes a 0-dim tensor changed in place, so that changing lr,
+    tau or a noise scale does not recompile.
     A new batch size does (TensorDict batch sizes are compile-time constants), which is
     why ``TrainConfig`` refuses compile with a batch-size schedule.
 
@@ -136,25 +135,3 @@ class TD3Agent:
         self.actor_optimizer.load_state_dict(state["actor_optimizer"])
         self.critic_optimizer.load_state_dict(state["critic_optimizer"])
         self.num_updates = int(state["num_updates"])
-
-
-def compile_loss(loss: Callable, backend: str, options: dict | None = None) -> Callable:
-    """``torch.compile(loss)``; for inductor, with float activations saved for the backward.
-
-    By default inductor's partitioner saves a ReLU's bool mask for the backward next to its
-    float output (which the next layer's weight gradient needs anyway), and inductor's
-    generated CPU code stores bool tensors slowly. With ``ban_recompute_materialized_backward``
-    off, the backward recomputes the mask from the saved output instead (what that buys:
-    docs/benchmarks.md). The setting only matters while a graph is partitioned, which happens
-    inside the first calls, so it is set around each call rather than process-wide.
-    """
-    compiled = torch.compile(loss, backend=backend)
-    if backend != "inductor":
-        return compiled
-
-    @functools.wraps(loss)
-    def call(*args, **kwargs):
-        with torch._functorch.config.patch(ban_recompute_materialized_backward=False):
-            return compiled(*args, **kwargs)
-
-    return call

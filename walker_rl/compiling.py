@@ -1,0 +1,119 @@
+"""``torch.compile`` of the TD3 losses, with an inductor graph pass for fast CPU backwards."""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+
+import torch
+import torch._inductor.config
+from torch._inductor.custom_graph_pass import CustomGraphPass, get_hash_for_files
+from torch.utils.checkpoint import CheckpointPolicy
+
+aten = torch.ops.aten
+_SAME_SHAPE_VIEWS = (aten.alias.default, aten.view.default)
+_TRANSPOSE = [0, 2, 1]
+
+
+class CpuBackwardPass(CustomGraphPass):
+    """Inductor joint-graph pass: two rewrites that make the losses' CPU backwards cheaper.
+
+    It runs on each forward + backward graph before inductor splits it in two (what each
+    rewrite buys: docs/benchmarks.md).
+
+    Args:
+        recompute_relu_masks: mark every ReLU mask ``relu(x) <= 0`` for recompute in the
+            backward. Otherwise the partitioner saves the mask as a bool tensor (1 byte per
+            element rather than the float output's 4), and inductor's vectorised CPU code
+            stores bool tensors about 20x slower than float ones (``scripts/inductor_masks.py``).
+            This changes where values are computed, not what they are.
+        gradients_in_parameter_layout: compute a batched weight gradient ``(A @ B)^T`` as
+            ``B^T @ A^T``. Traced as written, the gradient of a vmapped linear layer's weight is
+            the transpose of a contiguous product, so the autograd engine copies it into the
+            weight's layout (about 0.5 ms per update for the critics' 300 x 400 weights);
+            written the other way it is produced in that layout. The same products are summed,
+            perhaps in another order, so results agree to float rounding.
+
+    Examples:
+        >>> import torch
+        >>> from torch import nn
+        >>> net = nn.Sequential(nn.Linear(3, 8), nn.ReLU(), nn.Linear(8, 1))
+        >>> _ = net.requires_grad_(False)  # input gradients only, as in TD3's actor loss
+        >>> x = torch.randn(4, 3, requires_grad=True)
+        >>> with torch._inductor.config.patch(joint_custom_pre_pass=CpuBackwardPass()):
+        ...     torch.compile(lambda x: net(x).sum())(x).backward()
+        >>> x.grad.shape
+        torch.Size([4, 3])
+    """
+
+    def __init__(
+        self, recompute_relu_masks: bool = True, gradients_in_parameter_layout: bool = True
+    ) -> None:
+        self.recompute_relu_masks = recompute_relu_masks
+        self.gradients_in_parameter_layout = gradients_in_parameter_layout
+
+    def __call__(self, graph: torch.fx.Graph) -> None:
+        for node in list(graph.nodes):
+            if self.recompute_relu_masks and _is_relu_mask(node):
+                node.meta["recompute"] = CheckpointPolicy.MUST_RECOMPUTE
+            if self.gradients_in_parameter_layout:
+                _swap_transposed_product(graph, node)
+
+    def uuid(self) -> str:  # inductor's cache key: a cached graph is reused only if it matches
+        flags = f"{self.recompute_relu_masks}-{self.gradients_in_parameter_layout}"
+        return f"{get_hash_for_files((__file__,))}-{flags}"
+
+
+def _is_relu_mask(node: torch.fx.Node) -> bool:
+    if node.target is not aten.le.Scalar or node.args[1] != 0:
+        return False
+    source = node.args[0]
+    while source.target in _SAME_SHAPE_VIEWS:  # vmap puts an alias after each ReLU
+        source = source.args[0]
+    return source.target is aten.relu.default
+
+
+def _swap_transposed_product(graph: torch.fx.Graph, node: torch.fx.Node) -> None:
+    """Rewrites ``permute(bmm(a, b), [0, 2, 1])`` (maybe through a view) as ``bmm(b^T, a^T)``."""
+    if node.target is not aten.permute.default or list(node.args[1]) != _TRANSPOSE:
+        return
+    view = node.args[0]
+    product = view.args[0] if view.target is aten.view.default else view
+    if product.target is not aten.bmm.default or len(product.users) != 1 or len(view.users) != 1:
+        return
+    a, b = product.args
+    with graph.inserting_before(node):
+        b_t = graph.call_function(aten.permute.default, (b, _TRANSPOSE))
+        a_t = graph.call_function(aten.permute.default, (a, _TRANSPOSE))
+        swapped = graph.call_function(aten.bmm.default, (b_t, a_t))
+    b_t.meta["val"] = b.meta["val"].permute(*_TRANSPOSE)
+    a_t.meta["val"] = a.meta["val"].permute(*_TRANSPOSE)
+    swapped.meta["val"] = torch.bmm(b_t.meta["val"], a_t.meta["val"])
+    node.replace_all_uses_with(swapped)
+    for dead in dict.fromkeys((node, view, product)):  # outputs first, each once
+        graph.erase_node(dead)
+
+
+def compile_loss(
+    loss: Callable,
+    backend: str,
+    options: dict | None = None,
+    graph_pass: CpuBackwardPass | None = None,
+) -> Callable:
+    """``torch.compile(loss, backend=backend, options=options)``, with ``graph_pass`` for inductor.
+
+    ``graph_pass`` defaults to ``CpuBackwardPass()`` with both rewrites. It only matters
+    while a graph is compiled, inside the first calls, so it is set around each call rather
+    than process-wide.
+    """
+    compiled = torch.compile(loss, backend=backend, options=options)
+    if backend != "inductor":
+        return compiled
+    graph_pass = graph_pass if graph_pass is not None else CpuBackwardPass()
+
+    @functools.wraps(loss)
+    def call(*args, **kwargs):
+        with torch._inductor.config.patch(joint_custom_pre_pass=graph_pass):
+            return compiled(*args, **kwargs)
+
+    return call
