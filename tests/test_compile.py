@@ -1,6 +1,8 @@
 """``compile=true``: the compiled TD3 update computes what the eager one does, and scheduled
 values change without recompiling."""
 
+import itertools
+
 import pytest
 import torch
 import torch._dynamo
@@ -13,8 +15,6 @@ from walker_rl.config import (
     COMPILE_BACKENDS,
     AgentConfig,
     ConfigError,
-    ParamSchedule,
-    ScheduleConfig,
     TrainConfig,
 )
 from walker_rl.envs import make_env
@@ -111,11 +111,42 @@ def test_scheduled_values_do_not_recompile(normal_env, buffer, backend):
     assert float(agent.loss.policy_noise) == pytest.approx(0.3)
 
 
-def test_compile_refuses_a_batch_size_schedule():
-    schedule = ScheduleConfig(batch_size=ParamSchedule(kind="linear", end=512))
-    with pytest.raises(ConfigError, match="compile=true with schedule.batch_size.end=512"):
-        TrainConfig(compile=True, schedule=schedule)
-    TrainConfig(compile=True)  # a constant batch size is fine
+@pytest.mark.parametrize("backend", COMPILE_BACKENDS)
+def test_a_padded_compiled_update_matches_the_eager_one_on_the_batch_itself(
+    normal_env, buffer, backend
+):
+    hp = AgentConfig(hidden_sizes=[32, 32], sigma_t=0.0)  # no target noise: no random draws
+    torch.manual_seed(0)
+    eager = TD3Agent(24, normal_env.action_spec, hp)
+    torch.manual_seed(0)
+    compiled = TD3Agent(
+        24, normal_env.action_spec, hp, compile=True, compile_backend=backend, compile_batch_step=32
+    )
+    for _ in range(2):  # a critic-only and a critic + actor update
+        batch = buffer.sample(70)  # padded to 96 rows for the compiled losses
+        eager_losses, compiled_losses = eager.update(batch), compiled.update(batch)
+        assert eager_losses.keys() == compiled_losses.keys()
+        for name, value in eager_losses.items():
+            torch.testing.assert_close(compiled_losses[name], value, rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(
+        flat_parameters(compiled), flat_parameters(eager), rtol=1e-5, atol=1e-6
+    )
+
+
+def test_a_batch_size_schedule_compiles_a_graph_per_step(normal_env, buffer):
+    agent = TD3Agent(24, normal_env.action_spec, HP, compile=True, compile_backend="aot_eager")
+    graphs = []
+    for size in (HP.batch_size, 101, 115, 128, 129, 150):  # steps of 32: 100, 128, 160
+        for _ in range(2):  # the critic and the actor loss
+            agent.update(buffer.sample(size))
+        graphs.append(counters["stats"]["unique_graphs"])
+    new_graphs = [later - earlier for earlier, later in itertools.pairwise(graphs)]
+    assert new_graphs == [2, 0, 0, 2, 0]
+
+
+def test_compile_batch_step_must_be_positive():
+    with pytest.raises(ConfigError, match="compile_batch_step=0"):
+        TrainConfig(compile=True, compile_batch_step=0)
 
 
 def test_an_unknown_compile_backend_is_refused():

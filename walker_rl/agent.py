@@ -26,9 +26,10 @@ class TD3Agent:
     With ``compile=True`` the critic and actor losses go through ``torch.compile`` with
     ``compile_backend`` (``aot_eager``, or ``inductor`` with ``walker_rl.compiling``'s graph
     pass); the target noise becomes a 0-dim tensor changed in place, so that changing lr,
-    tau or a noise scale does not recompile.
-    A new batch size does (TensorDict batch sizes are compile-time constants), which is
-    why ``TrainConfig`` refuses compile with a batch-size schedule.
+    tau or a noise scale does not recompile. A new batch size does (TensorDict batch sizes
+    are compile-time constants), so a batch of another size than ``hp.batch_size`` is padded
+    up to a multiple of ``compile_batch_step`` (``pad_batch``): a batch-size schedule
+    compiles a graph per step, not per size.
 
     Examples:
         >>> from walker_rl.envs import make_env
@@ -49,6 +50,7 @@ class TD3Agent:
         device: str | torch.device = "cpu",
         compile: bool = False,
         compile_backend: str = DEFAULT_COMPILE_BACKEND,
+        compile_batch_step: int = 32,
     ) -> None:
         self.hp = hp
         self.device = torch.device(device)
@@ -96,6 +98,7 @@ class TD3Agent:
         self.batch_size = hp.batch_size
         self.num_updates = 0
         self._value_loss, self._actor_loss = self.loss.value_loss, self.loss.actor_loss
+        self._pad_step = compile_batch_step if compile else None
         if compile:
             self._value_loss = compile_loss(self._value_loss, compile_backend)
             self._actor_loss = compile_loss(self._actor_loss, compile_backend)
@@ -106,12 +109,16 @@ class TD3Agent:
 
     def update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
         """One gradient step on ``batch``; returns detached loss tensors (no host sync)."""
+        rows = batch.shape[0]
+        if self._pad_step is not None and rows != self.hp.batch_size:
+            batch = pad_batch(batch, -(-rows // self._pad_step) * self._pad_step)
         loss_qvalue, info = self._value_loss(batch)
         self.critic_optimizer.zero_grad(set_to_none=True)
         loss_qvalue.backward()
         self.critic_optimizer.step()
         self.num_updates += 1
-        metrics = {"loss_qvalue": loss_qvalue.detach(), "q_mean": info["pred_value"].mean()}
+        q_mean = info["pred_value"][..., :rows].mean()  # padding rows, if any, come last
+        metrics = {"loss_qvalue": loss_qvalue.detach(), "q_mean": q_mean}
         if self.num_updates % self.hp.policy_delay == 0:
             loss_actor, _ = self._actor_loss(batch)
             self.actor_optimizer.zero_grad(set_to_none=True)
@@ -135,3 +142,24 @@ class TD3Agent:
         self.actor_optimizer.load_state_dict(state["actor_optimizer"])
         self.critic_optimizer.load_state_dict(state["critic_optimizer"])
         self.num_updates = int(state["num_updates"])
+
+
+def pad_batch(batch: TensorDictBase, size: int) -> TensorDictBase:
+    """``batch`` repeated up to ``size`` rows, masked out of the losses beyond its own.
+
+    TorchRL's losses read the validity mask ``("collector", "mask")`` (what a collector writes
+    for padded trajectories): masked rows add nothing to a loss's mean or its gradients. The
+    mask is set even where no row is added, so that every padded size has the same keys.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> padded = pad_batch(TensorDict({"x": torch.arange(3.0)}, batch_size=[3]), 5)
+        >>> padded["x"], padded["collector", "mask"]
+        (tensor([0., 1., 2., 0., 1.]), tensor([ True,  True,  True, False, False]))
+    """
+    rows = batch.shape[0]
+    order = torch.arange(size, device=batch.device)
+    padded = batch[order % rows]
+    padded.set(("collector", "mask"), order < rows)
+    return padded

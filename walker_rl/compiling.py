@@ -6,6 +6,7 @@ import functools
 from collections.abc import Callable
 
 import torch
+import torch._dynamo.config
 import torch._inductor.config
 from torch._inductor.custom_graph_pass import CustomGraphPass, get_hash_for_files
 from torch.utils.checkpoint import CheckpointPolicy
@@ -13,6 +14,9 @@ from torch.utils.checkpoint import CheckpointPolicy
 aten = torch.ops.aten
 _SAME_SHAPE_VIEWS = (aten.alias.default, aten.view.default)
 _TRANSPOSE = [0, 2, 1]
+# graphs kept per code object (dynamo's default is 8): TorchRL's loss methods share one code
+# object, and a batch-size schedule padded in steps of 32 from 100 to 512 needs 2 x 14
+RECOMPILE_LIMIT = 64
 
 
 class CpuBackwardPass(CustomGraphPass):
@@ -102,18 +106,22 @@ def compile_loss(
 ) -> Callable:
     """``torch.compile(loss, backend=backend, options=options)``, with ``graph_pass`` for inductor.
 
-    ``graph_pass`` defaults to ``CpuBackwardPass()`` with both rewrites. It only matters
-    while a graph is compiled, inside the first calls, so it is set around each call rather
-    than process-wide.
+    ``graph_pass`` defaults to ``CpuBackwardPass()`` with both rewrites. It and dynamo's
+    ``RECOMPILE_LIMIT`` only matter while a graph is compiled, so they are set around each
+    call rather than process-wide.
     """
     compiled = torch.compile(loss, backend=backend, options=options)
     if backend != "inductor":
-        return compiled
-    graph_pass = graph_pass if graph_pass is not None else CpuBackwardPass()
+        graph_pass = None
+    elif graph_pass is None:
+        graph_pass = CpuBackwardPass()
 
     @functools.wraps(loss)
     def call(*args, **kwargs):
-        with torch._inductor.config.patch(joint_custom_pre_pass=graph_pass):
+        with (
+            torch._inductor.config.patch(joint_custom_pre_pass=graph_pass),
+            torch._dynamo.config.patch(recompile_limit=RECOMPILE_LIMIT),
+        ):
             return compiled(*args, **kwargs)
 
     return call

@@ -210,6 +210,10 @@ class TrainConfig:
     # inductor (generated kernels) | aot_eager (traced graphs on ATen's kernels, faster to
     # compile); on the 2-core reference CPU inductor's update is the faster (docs/benchmarks.md)
     compile_backend: str = DEFAULT_COMPILE_BACKEND
+    # with compile, a batch whose size is not agent.batch_size is padded (the extra rows
+    # masked out of the losses) up to a multiple of this, so that a batch-size schedule
+    # compiles one graph per this many sizes rather than one per size
+    compile_batch_step: int = 32
     progress: bool = True  # tqdm progress bar on stderr
     env: EnvConfig = field(default_factory=EnvConfig)
     agent: AgentConfig = field(default_factory=AgentConfig)
@@ -244,12 +248,8 @@ class TrainConfig:
                 f"replay.capacity={self.replay.capacity} (updates would never start)"
             )
         _one_of("compile_backend", self.compile_backend, COMPILE_BACKENDS)
+        _at_least("compile_batch_step", self.compile_batch_step, 1)
         batch_end = self.schedule.batch_size.end
-        if self.compile and batch_end is not None and batch_end != self.agent.batch_size:
-            raise ConfigError(
-                f"compile=true with schedule.batch_size.end={batch_end}: every new batch size "
-                "recompiles the update; use compile=false or a constant batch size"
-            )
         if batch_end is not None and batch_end > self.replay.capacity:
             raise ConfigError(
                 f"schedule.batch_size.end={batch_end}: must not exceed "

@@ -27,6 +27,7 @@ MAY_CHANGE = (
     "threads",
     "compile",
     "compile_backend",
+    "compile_batch_step",
     "checkpoint.every_episodes",
     "checkpoint.save_buffer",
     "checkpoint.best_eval_episodes",

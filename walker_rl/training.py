@@ -210,6 +210,7 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
         device=device,
         compile=cfg.compile,
         compile_backend=cfg.compile_backend,
+        compile_batch_step=cfg.compile_batch_step,
     )
     buffer = make_replay_buffer(cfg.replay.capacity, cfg.replay.sampler, cfg.replay.fade, device)
     knobs = make_knobs(agent, clip)
