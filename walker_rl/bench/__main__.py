@@ -62,6 +62,10 @@ def run_all(s: BenchSettings, log=print) -> dict:
             f"update_per_s_b100_uniform_compiled_{backend}",
             measure.update_steps_per_second(s, 100, "uniform", compile_backend=backend),
         )
+    record(  # the top of the paper's batch-size schedules
+        f"update_per_s_b512_uniform_compiled_{DEFAULT_COMPILE_BACKEND}",
+        measure.update_steps_per_second(s, 512, "uniform", compile_backend=DEFAULT_COMPILE_BACKEND),
+    )
     log("end to end (in turn)")
     end_to_end = {
         "train_loop_fps": lambda: measure.train_loop_frames_per_second(s),
@@ -103,6 +107,10 @@ def run_all(s: BenchSettings, log=print) -> dict:
         "compiled_vs_plain_b100": _ratio(
             figures[f"update_per_s_b100_uniform_compiled_{DEFAULT_COMPILE_BACKEND}"],
             figures["plain_update_per_s_b100"],
+        ),
+        "compiled_vs_plain_b512": _ratio(
+            figures[f"update_per_s_b512_uniform_compiled_{DEFAULT_COMPILE_BACKEND}"],
+            figures["plain_update_per_s_b512"],
         ),
         "train_loop_vs_sb3": _ratio(figures["train_loop_fps"], figures["sb3_fps"]),
         "train_loop_compiled_vs_sb3": _ratio(
