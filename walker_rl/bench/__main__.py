@@ -74,7 +74,7 @@ def run_all(s: BenchSettings, log=print) -> dict:
             s, frames_per_batch=10
         ),
         "train_loop_fps_compiled": lambda: measure.train_loop_frames_per_second(
-            s, compile_backend=DEFAULT_COMPILE_BACKEND
+            s, frames_per_batch=10, compile_backend=DEFAULT_COMPILE_BACKEND
         ),
     }
     runs: dict[str, list[float | None]] = {name: [] for name in end_to_end}
