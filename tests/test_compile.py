@@ -136,17 +136,23 @@ def test_a_padded_compiled_update_matches_the_eager_one_on_the_batch_itself(
 def test_a_batch_size_schedule_compiles_a_graph_per_step(normal_env, buffer):
     agent = TD3Agent(24, normal_env.action_spec, HP, compile=True, compile_backend="aot_eager")
     graphs = []
-    for size in (HP.batch_size, 101, 115, 128, 129, 150):  # steps of 32: 100, 128, 160
-        for _ in range(2):  # the critic and the actor loss
-            agent.update(buffer.sample(size))
-        graphs.append(counters["stats"]["unique_graphs"])
+    torch._dynamo.reset()  # no graphs of these sizes from earlier tests
+    try:
+        for size in (HP.batch_size, 101, 115, 128, 129, 150):  # steps of 32: 100, 128, 160
+            for _ in range(2):  # the critic and the actor loss
+                agent.update(buffer.sample(size))
+            graphs.append(counters["stats"]["unique_graphs"])
+    finally:
+        torch._dynamo.reset()
     new_graphs = [later - earlier for earlier, later in itertools.pairwise(graphs)]
     assert new_graphs == [2, 0, 0, 2, 0]
 
 
-def test_compile_batch_step_must_be_positive():
+def test_compile_batch_step_must_be_positive(normal_env):
     with pytest.raises(ConfigError, match="compile_batch_step=0"):
         TrainConfig(compile=True, compile_batch_step=0)
+    with pytest.raises(ValueError, match="compile_batch_step=0"):
+        TD3Agent(24, normal_env.action_spec, HP, compile=True, compile_batch_step=0)
 
 
 def test_an_unknown_compile_backend_is_refused():
@@ -185,12 +191,17 @@ def test_inductor_losses_save_no_bool_masks(normal_env, buffer, method):
         torch._dynamo.reset()
 
 
+def same_layout(a: torch.Tensor, b: torch.Tensor) -> bool:
+    """Equal strides where they matter: on dimensions longer than 1 (as autograd checks)."""
+    return all(x == y for x, y, n in zip(a.stride(), b.stride(), a.shape, strict=True) if n > 1)
+
+
 def gradients_arrive_in_parameter_layout(loss, compiled_value_loss, batch) -> bool:
     """Whether every critic weight's gradient reaches autograd in the weight's own strides."""
     arrived, handles = [], []
     for weight in loss.qvalue_network_params.values(True, True):
         if weight.dim() == 3:  # (critic, out, in)
-            check = lambda grad, w=weight: arrived.append(grad.stride() == w.stride())  # noqa: E731
+            check = lambda grad, w=weight: arrived.append(same_layout(grad, w))  # noqa: E731
             handles.append(weight.register_hook(check))
     try:
         compiled_value_loss(batch)[0].backward()

@@ -98,6 +98,8 @@ class TD3Agent:
         self.batch_size = hp.batch_size
         self.num_updates = 0
         self._value_loss, self._actor_loss = self.loss.value_loss, self.loss.actor_loss
+        if compile_batch_step < 1:
+            raise ValueError(f"compile_batch_step={compile_batch_step}: must be >= 1")
         self._pad_step = compile_batch_step if compile else None
         if compile:
             self._value_loss = compile_loss(self._value_loss, compile_backend)
@@ -160,6 +162,9 @@ def pad_batch(batch: TensorDictBase, size: int) -> TensorDictBase:
     """
     rows = batch.shape[0]
     order = torch.arange(size, device=batch.device)
-    padded = batch[order % rows]
-    padded.set(("collector", "mask"), order < rows)
+    padded = batch.clone(False) if size == rows else batch[order % rows]
+    mask = order < rows
+    if ("collector", "mask") in padded.keys(True):
+        mask = mask & padded["collector", "mask"].reshape(size)
+    padded.set(("collector", "mask"), mask)
     return padded

@@ -12,7 +12,7 @@ from torch._inductor.custom_graph_pass import CustomGraphPass, get_hash_for_file
 from torch.utils.checkpoint import CheckpointPolicy
 
 aten = torch.ops.aten
-_SAME_SHAPE_VIEWS = (aten.alias.default, aten.view.default)
+_ALIASES = (aten.alias.default, aten.view.default)
 _TRANSPOSE = [0, 2, 1]
 # graphs kept per code object (dynamo's default is 8): TorchRL's loss methods share one code
 # object, and a batch-size schedule padded in steps of 32 from 100 to 512 needs 2 x 14
@@ -65,14 +65,14 @@ class CpuBackwardPass(CustomGraphPass):
 
     def uuid(self) -> str:  # inductor's cache key: a cached graph is reused only if it matches
         flags = f"{self.recompute_relu_masks}-{self.gradients_in_parameter_layout}"
-        return f"{get_hash_for_files((__file__,))}-{flags}"
+        return f"{get_hash_for_files((__file__,)).hex()}-{flags}"
 
 
 def _is_relu_mask(node: torch.fx.Node) -> bool:
     if node.target is not aten.le.Scalar or node.args[1] != 0:
         return False
     source = node.args[0]
-    while source.target in _SAME_SHAPE_VIEWS:  # vmap puts an alias after each ReLU
+    while source.target in _ALIASES:  # vmap puts an alias after each ReLU
         source = source.args[0]
     return source.target is aten.relu.default
 
@@ -84,6 +84,8 @@ def _swap_transposed_product(graph: torch.fx.Graph, node: torch.fx.Node) -> None
     view = node.args[0]
     product = view.args[0] if view.target is aten.view.default else view
     if product.target is not aten.bmm.default or len(product.users) != 1 or len(view.users) != 1:
+        return
+    if view.meta["val"].shape != product.meta["val"].shape:  # a reshaping view: not a transpose
         return
     a, b = product.args
     with graph.inserting_before(node):
