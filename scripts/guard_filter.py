@@ -14,14 +14,8 @@ with the plain-PyTorch update as the reference.
 
 from __future__ import annotations
 
-from walker_rl.bench.measure import (
-    BenchSettings,
-    bench_agent,
-    calls_per_second,
-    filled_buffer,
-    plain_update_steps_per_second,
-)
-from walker_rl.bench.variants import variant_main
+from walker_rl.bench.measure import BenchSettings, plain_update_steps_per_second
+from walker_rl.bench.variants import compiled_update_rate, variant_main
 from walker_rl.compiling import compile_loss
 
 STRUCTURAL = frozenset(
@@ -61,17 +55,11 @@ HEADER = "update, batch 100, {threads} thread"  # the first column of the printe
 
 
 def time_variant(variant: str, updates: int, repeats: int) -> float:
-    settings = BenchSettings()
     if variant == "plain":
+        settings = BenchSettings()
         return plain_update_steps_per_second(settings, settings.batch_size)
-    buffer = filled_buffer()
-    agent = bench_agent(settings, compile_backend="inductor")
-    if variant == "filtered":
-        agent._value_loss = compiled_without_structural_guards(agent.loss.value_loss)
-        agent._actor_loss = compiled_without_structural_guards(agent.loss.actor_loss)
-    return calls_per_second(
-        lambda: agent.update(buffer.sample(settings.batch_size)), updates, repeats, warmup=20
-    )
+    recompile = compiled_without_structural_guards if variant == "filtered" else None
+    return compiled_update_rate(updates, repeats, recompile=recompile)
 
 
 def main() -> None:

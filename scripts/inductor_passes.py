@@ -14,16 +14,10 @@ checks that nothing recompiled while it was timed.
 
 from __future__ import annotations
 
-from torch._dynamo.utils import counters
+from functools import partial
 
-from walker_rl.bench.measure import (
-    BenchSettings,
-    bench_agent,
-    calls_per_second,
-    filled_buffer,
-    plain_update_steps_per_second,
-)
-from walker_rl.bench.variants import variant_main
+from walker_rl.bench.measure import BenchSettings, plain_update_steps_per_second
+from walker_rl.bench.variants import compiled_update_rate, variant_main
 from walker_rl.compiling import CpuBackwardPass, compile_loss
 
 VARIANTS = {  # ratios are against the first
@@ -43,31 +37,18 @@ HEADER = "compiled update (batch 100, {threads} thread)"  # the first column of 
 
 def time_variant(variant: str, updates: int, repeats: int) -> float:
     """Median updates/s of one variant, after a warm-up in which both losses compile."""
-    settings = BenchSettings()
     if variant == "plain":
+        settings = BenchSettings()
         return plain_update_steps_per_second(settings, settings.batch_size)
-    buffer = filled_buffer()
-    agent = bench_agent(
-        settings, compile_backend="aot_eager" if variant == "aot_eager" else "inductor"
+    if variant == "aot_eager":
+        return compiled_update_rate(updates, repeats, backend="aot_eager")
+    graph_pass = PASSES.get(variant)  # None: TD3Agent's own compile_loss
+    recompile = (
+        None
+        if graph_pass is None
+        else partial(compile_loss, backend="inductor", graph_pass=graph_pass)
     )
-    if variant in PASSES:
-        agent._value_loss = compile_loss(
-            agent.loss.value_loss, "inductor", graph_pass=PASSES[variant]
-        )
-        agent._actor_loss = compile_loss(
-            agent.loss.actor_loss, "inductor", graph_pass=PASSES[variant]
-        )
-
-    def update() -> None:
-        agent.update(buffer.sample(settings.batch_size))
-
-    for _ in range(20):
-        update()
-    graphs = counters["stats"]["unique_graphs"]
-    result = calls_per_second(update, updates, repeats, warmup=0)
-    if counters["stats"]["unique_graphs"] != graphs:
-        raise RuntimeError(f"{variant} recompiled while it was timed")
-    return result
+    return compiled_update_rate(updates, repeats, recompile=recompile)
 
 
 def main() -> None:

@@ -14,6 +14,9 @@ import sys
 from collections.abc import Callable
 
 import torch
+from torch._dynamo.utils import counters
+
+from walker_rl.bench.measure import BenchSettings, bench_agent, calls_per_second, filled_buffer
 
 
 def variant_parser(description: str, variants: list[str]) -> argparse.ArgumentParser:
@@ -64,3 +67,33 @@ def variant_main(
     print("|---|---|---|")
     for name, value in rates.items():
         print(f"| {name} | {value:.0f} | {value / rates[first]:.2f}x |")
+
+
+def compiled_update_rate(
+    updates: int,
+    repeats: int,
+    backend: str = "inductor",
+    recompile: Callable[[Callable], Callable] | None = None,
+) -> float:
+    """Median updates/s of the benchmark's agent compiled with ``backend`` (batch 100, uniform).
+
+    ``recompile``, if given, replaces each compiled loss by ``recompile(loss method)``. The
+    warm-up (20 updates) compiles both losses; a recompile while timing raises.
+    """
+    settings = BenchSettings()
+    buffer = filled_buffer()
+    agent = bench_agent(settings, compile_backend=backend)
+    if recompile is not None:
+        agent._value_loss = recompile(agent.loss.value_loss)
+        agent._actor_loss = recompile(agent.loss.actor_loss)
+
+    def update() -> None:
+        agent.update(buffer.sample(settings.batch_size))
+
+    for _ in range(20):
+        update()
+    graphs = counters["stats"]["unique_graphs"]
+    result = calls_per_second(update, updates, repeats, warmup=0)
+    if counters["stats"]["unique_graphs"] != graphs:
+        raise RuntimeError(f"the {backend} update recompiled while it was timed")
+    return result
