@@ -1,10 +1,12 @@
 """The TD3 parts: network shapes, Xavier re-initialisation, policy delay, bootstrapping."""
 
+import warnings
+
 import pytest
 import torch
 from tensordict import TensorDict
 from torchrl.collectors import Collector
-from torchrl.objectives import TD3Loss
+from torchrl.objectives import SoftUpdate, TD3Loss
 
 from walker_rl.agent import TD3Agent
 from walker_rl.config import AgentConfig
@@ -124,3 +126,43 @@ def test_truncation_bootstraps_and_a_fall_does_not(env, batch):
     sample["next", "terminated"] = torch.tensor([[False], [True]])  # truncated, then a fall
     target = agent.loss.value_loss(sample)[1]["target_value"]
     assert target[0] != 0 and target[1] == 0
+
+
+def _torchrl_parts_agent(env, hp):
+    """A TD3Agent with TorchRL's own TD3Loss.actor_loss and SoftUpdate, for comparisons."""
+    agent = TD3Agent(24, env.action_spec, hp)
+    agent.loss.__class__ = TD3Loss
+    agent._actor_loss = agent.loss.actor_loss
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        agent.target_updater = SoftUpdate(agent.loss, tau=hp.tau)
+    return agent
+
+
+def test_updates_match_torchrl_td3loss_and_softupdate_exactly(env, batch):
+    """FirstCriticTD3Loss and ForeachSoftUpdate are faster, not different: same numbers."""
+    ours, theirs = TD3Agent(24, env.action_spec, HP), _torchrl_parts_agent(env, HP)
+    theirs.loss.load_state_dict(ours.loss.state_dict())
+    for agent in (ours, theirs):
+        torch.manual_seed(0)  # the target-policy noise
+        losses = [agent.update(batch[i * 64 : (i + 1) * 64]) for i in range(4)]
+        agent.losses = losses
+    for a, b in zip(ours.losses, theirs.losses, strict=True):
+        assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    assert "loss_actor" in ours.losses[-1]
+    mine, reference = ours.loss.state_dict(), theirs.loss.state_dict()
+    assert all(torch.equal(mine[k], reference[k]) for k in reference)
+
+
+def test_soft_update_still_reaches_the_targets_after_loading_a_state(env, batch):
+    """ForeachSoftUpdate keeps the loss's tensors from its first step; loading is in place."""
+    agent = TD3Agent(24, env.action_spec, AgentConfig(hidden_sizes=[8], tau=0.25))
+    agent.update(batch)
+    agent.update(batch)  # first soft update: the tensor lists are collected
+    agent.load_state_dict(TD3Agent(24, env.action_spec, AgentConfig(hidden_sizes=[8])).state_dict())
+    target = agent.loss.target_actor_network_params.clone()
+    agent.update(batch)
+    agent.update(batch)
+    expected = target.apply(lambda t, o: 0.75 * t + 0.25 * o, agent.loss.actor_network_params)
+    got = agent.loss.target_actor_network_params
+    assert all(torch.allclose(got[k], v, atol=1e-6) for k, v in expected.items(True, True))

@@ -9,11 +9,13 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torchrl.data import TensorSpec
 from torchrl.modules import AdditiveGaussianModule
-from torchrl.objectives import SoftUpdate, TD3Loss, ValueEstimators
+from torchrl.objectives import ValueEstimators
 
 from walker_rl.compiling import compile_loss
 from walker_rl.config import DEFAULT_COMPILE_BACKEND, AgentConfig
+from walker_rl.losses import FirstCriticTD3Loss
 from walker_rl.networks import make_actor, make_critic
+from walker_rl.target_update import ForeachSoftUpdate
 
 
 class TD3Agent:
@@ -59,7 +61,7 @@ class TD3Agent:
             observation_size, action_size, hp.hidden_sizes, device=self.device
         )
         critic = make_critic(observation_size, action_size, hp.hidden_sizes, device=self.device)
-        self.loss = TD3Loss(
+        self.loss = FirstCriticTD3Loss(
             actor_network=self.actor,
             qvalue_network=critic,
             action_spec=action_spec,
@@ -79,7 +81,7 @@ class TD3Agent:
         self.loss.make_value_estimator(ValueEstimators.TD0, gamma=hp.gamma)
         with warnings.catch_warnings():  # it warns for tau > 0.5, which the paper uses
             warnings.simplefilter("ignore", UserWarning)
-            self.target_updater = SoftUpdate(self.loss, tau=hp.tau)
+            self.target_updater = ForeachSoftUpdate(self.loss, tau=hp.tau)
         self.exploration = AdditiveGaussianModule(
             spec=action_spec,
             sigma_init=hp.sigma_a,
