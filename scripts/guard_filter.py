@@ -15,7 +15,7 @@ with the plain-PyTorch update as the reference.
 from __future__ import annotations
 
 from walker_rl.bench.measure import BenchSettings, plain_update_steps_per_second
-from walker_rl.bench.variants import compiled_update_rate, variant_main
+from walker_rl.bench.variants import recompiled_with, update_rate, variant_main
 from walker_rl.compiling import compile_loss
 
 STRUCTURAL = frozenset(
@@ -58,8 +58,8 @@ def time_variant(variant: str, updates: int, repeats: int) -> float:
     if variant == "plain":
         settings = BenchSettings()
         return plain_update_steps_per_second(settings, settings.batch_size)
-    recompile = compiled_without_structural_guards if variant == "filtered" else None
-    return compiled_update_rate(updates, repeats, recompile=recompile)
+    prepare = recompiled_with(compiled_without_structural_guards) if variant == "filtered" else None
+    return update_rate(updates, repeats, prepare=prepare)
 
 
 def main() -> None:

@@ -17,7 +17,7 @@ from __future__ import annotations
 from functools import partial
 
 from walker_rl.bench.measure import BenchSettings, plain_update_steps_per_second
-from walker_rl.bench.variants import compiled_update_rate, variant_main
+from walker_rl.bench.variants import recompiled_with, update_rate, variant_main
 from walker_rl.compiling import CpuBackwardPass, compile_loss
 
 VARIANTS = {  # ratios are against the first
@@ -41,14 +41,14 @@ def time_variant(variant: str, updates: int, repeats: int) -> float:
         settings = BenchSettings()
         return plain_update_steps_per_second(settings, settings.batch_size)
     if variant == "aot_eager":
-        return compiled_update_rate(updates, repeats, backend="aot_eager")
+        return update_rate(updates, repeats, backend="aot_eager")
     graph_pass = PASSES.get(variant)  # None: TD3Agent's own compile_loss
-    recompile = (
+    prepare = (
         None
         if graph_pass is None
-        else partial(compile_loss, backend="inductor", graph_pass=graph_pass)
+        else recompiled_with(partial(compile_loss, backend="inductor", graph_pass=graph_pass))
     )
-    return compiled_update_rate(updates, repeats, recompile=recompile)
+    return update_rate(updates, repeats, prepare=prepare)
 
 
 def main() -> None:

@@ -1,14 +1,13 @@
 """The TD3 parts: network shapes, Xavier re-initialisation, policy delay, bootstrapping."""
 
-import warnings
-
 import pytest
 import torch
 from tensordict import TensorDict
 from torchrl.collectors import Collector
-from torchrl.objectives import SoftUpdate, TD3Loss
+from torchrl.objectives import TD3Loss
 
 from walker_rl.agent import TD3Agent
+from walker_rl.bench.variants import use_torchrl_actor_loss, use_torchrl_soft_update
 from walker_rl.config import AgentConfig
 from walker_rl.envs import make_env
 from walker_rl.networks import xavier_reinit_
@@ -131,11 +130,8 @@ def test_truncation_bootstraps_and_a_fall_does_not(env, batch):
 def _torchrl_parts_agent(env, hp):
     """A TD3Agent with TorchRL's own TD3Loss.actor_loss and SoftUpdate, for comparisons."""
     agent = TD3Agent(24, env.action_spec, hp)
-    agent.loss.__class__ = TD3Loss
-    agent._actor_loss = agent.loss.actor_loss
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
-        agent.target_updater = SoftUpdate(agent.loss, tau=hp.tau)
+    use_torchrl_actor_loss(agent)
+    use_torchrl_soft_update(agent)
     return agent
 
 

@@ -6,7 +6,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 
-from walker_rl.replay import FadeSampler, make_replay_buffer
+from walker_rl.replay import DirectGatherStorage, FadeSampler, make_replay_buffer
 
 CAPACITY = 200
 DRAWS = 60_000
@@ -94,3 +94,31 @@ def test_uniform_buffer_is_torchrl_random_sampler():
     assert isinstance(make_replay_buffer(10, "uniform").sampler, RandomSampler)
     with pytest.raises(ValueError, match="replay.sampler='prioritized'"):
         make_replay_buffer(10, "prioritized")
+
+
+@pytest.mark.parametrize(
+    "index",
+    [
+        torch.tensor([0, 5, 29, 5]),  # a sampler's: gathered directly
+        torch.tensor([-1, 3]),  # negative: relative to the filled length, as TorchRL's
+        slice(2, 7),
+        7,
+        torch.tensor([], dtype=torch.long),
+    ],
+    ids=["sampled", "negative", "slice", "int", "empty"],
+)
+def test_direct_gather_storage_gets_what_lazy_tensor_storage_gets(index):
+    from torchrl.data import LazyTensorStorage
+
+    data = TensorDict({"i": torch.arange(30), "next": {"x": torch.randn(30, 3)}}, [30])
+    ours, theirs = DirectGatherStorage(100), LazyTensorStorage(100)
+    for storage in (ours, theirs):
+        storage.set(torch.arange(30), data)
+    assert (ours.get(index) == theirs.get(index)).all()
+
+
+def test_direct_gather_storage_refuses_rows_beyond_the_filled_length():
+    storage = DirectGatherStorage(100)
+    storage.set(torch.arange(30), TensorDict({"i": torch.arange(30)}, [30]))
+    with pytest.raises(IndexError):
+        storage.get(torch.tensor([3, 30]))  # row 30 is allocated but was never written

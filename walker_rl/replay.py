@@ -110,6 +110,40 @@ class FadeSampler(Sampler):
         return f"{type(self).__name__}(fade={self.fade:g})"
 
 
+class DirectGatherStorage(LazyTensorStorage):
+    """``LazyTensorStorage`` that gathers sampled rows straight from its full-size tensors.
+
+    Until it is full, ``LazyTensorStorage.get`` first slices every stored tensor to the
+    filled length, then indexes the slice: about 75 us per ``buffer.sample`` here, a third of
+    its cost. For an index tensor whose entries all lie in ``[0, len(storage))``, as every
+    sampler's do, the slice changes nothing, and this storage gathers without it. Any other
+    index (negative entries, slices, out of range) goes through ``LazyTensorStorage.get``.
+    Arguments are ``LazyTensorStorage``'s.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from torchrl.data import TensorDictReplayBuffer
+        >>> rb = TensorDictReplayBuffer(storage=DirectGatherStorage(1000))
+        >>> _ = rb.extend(TensorDict({"x": torch.arange(10.0)}, batch_size=[10]))
+        >>> rb.sample(4)["x"].shape, rb[torch.tensor([-1, 2])]["x"]
+        (torch.Size([4]), tensor([9., 2.]))
+    """
+
+    def get(self, index: Any) -> Any:
+        if (
+            isinstance(index, torch.Tensor)
+            and not index.is_floating_point()
+            and index.dtype is not torch.bool
+            and index.numel() > 0
+            and self.initialized
+        ):
+            low, high = torch.aminmax(index)
+            if low >= 0 and high < self._len_along_dim0:
+                return self._storage[index]
+        return super().get(index)
+
+
 def make_sampler(sampler: str, fade: float = 7.0) -> Sampler:
     """TorchRL's uniform ``RandomSampler`` for ``"uniform"``, a ``FadeSampler`` for ``"fade"``."""
     if sampler == "uniform":
@@ -122,12 +156,12 @@ def make_sampler(sampler: str, fade: float = 7.0) -> Sampler:
 def make_replay_buffer(
     capacity: int, sampler: str = "uniform", fade: float = 7.0, device: str | torch.device = "cpu"
 ) -> TensorDictReplayBuffer:
-    """A ``TensorDictReplayBuffer`` over a ``LazyTensorStorage`` of ``capacity`` transitions.
+    """A ``TensorDictReplayBuffer`` over a ``DirectGatherStorage`` of ``capacity`` transitions.
 
     The storage allocates its tensors on the first write. The batch size is given to each
     ``sample(batch_size)`` call, since the scheduler changes it while training runs.
     """
     return TensorDictReplayBuffer(
-        storage=LazyTensorStorage(int(capacity), device=device),
+        storage=DirectGatherStorage(int(capacity), device=device),
         sampler=make_sampler(sampler, fade),
     )

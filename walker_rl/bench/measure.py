@@ -19,7 +19,7 @@ import torch
 from tensordict import TensorDict
 from torch.utils.flop_counter import FlopCounterMode
 from torchrl.collectors import Collector
-from torchrl.data import LazyTensorStorage, RandomSampler, TensorDictReplayBuffer
+from torchrl.data import RandomSampler, TensorDictReplayBuffer
 from torchrl.envs import EnvBase
 
 from walker_rl.agent import TD3Agent
@@ -32,7 +32,7 @@ from walker_rl.config import (
     TrainConfig,
 )
 from walker_rl.envs import ENV_ID, make_env
-from walker_rl.replay import FadeSampler, make_replay_buffer
+from walker_rl.replay import DirectGatherStorage, FadeSampler, make_replay_buffer
 from walker_rl.run_log import read_episodes, resident_memory_mb
 from walker_rl.training import train
 
@@ -338,7 +338,7 @@ def sampler_at_scale(s: BenchSettings) -> dict[str, float]:
     """
     n = s.sampler_items
     rss_before = resident_memory_mb()
-    storage = LazyTensorStorage(n)
+    storage = DirectGatherStorage(n)  # the pipeline's storage
     uniform = TensorDictReplayBuffer(storage=storage, sampler=RandomSampler())
     chunk = 100_000
     generator = torch.Generator().manual_seed(0)

@@ -11,12 +11,17 @@ import argparse
 import json
 import subprocess
 import sys
+import warnings
 from collections.abc import Callable
 
 import torch
 from torch._dynamo.utils import counters
+from torchrl.data import TensorDictReplayBuffer
+from torchrl.objectives import SoftUpdate, TD3Loss
 
+from walker_rl.agent import TD3Agent
 from walker_rl.bench.measure import BenchSettings, bench_agent, calls_per_second, filled_buffer
+from walker_rl.compiling import compile_loss
 
 
 def variant_parser(description: str, variants: list[str]) -> argparse.ArgumentParser:
@@ -69,23 +74,23 @@ def variant_main(
         print(f"| {name} | {value:.0f} | {value / rates[first]:.2f}x |")
 
 
-def compiled_update_rate(
+def update_rate(
     updates: int,
     repeats: int,
-    backend: str = "inductor",
-    recompile: Callable[[Callable], Callable] | None = None,
+    backend: str | None = "inductor",
+    prepare: Callable[[TD3Agent, TensorDictReplayBuffer], None] | None = None,
 ) -> float:
-    """Median updates/s of the benchmark's agent compiled with ``backend`` (batch 100, uniform).
+    """Median updates/s of the benchmark's agent (batch 100, uniform), compiled with ``backend``.
 
-    ``recompile``, if given, replaces each compiled loss by ``recompile(loss method)``. The
-    warm-up (20 updates) compiles both losses; a recompile while timing raises.
+    ``backend=None`` times eager updates. ``prepare(agent, buffer)``, if given, changes them
+    before the warm-up (20 updates, in which both losses compile); a recompile while timing
+    raises.
     """
     settings = BenchSettings()
     buffer = filled_buffer()
     agent = bench_agent(settings, compile_backend=backend)
-    if recompile is not None:
-        agent._value_loss = recompile(agent.loss.value_loss)
-        agent._actor_loss = recompile(agent.loss.actor_loss)
+    if prepare is not None:
+        prepare(agent, buffer)
 
     def update() -> None:
         agent.update(buffer.sample(settings.batch_size))
@@ -97,3 +102,27 @@ def compiled_update_rate(
     if counters["stats"]["unique_graphs"] != graphs:
         raise RuntimeError(f"the {backend} update recompiled while it was timed")
     return result
+
+
+def recompiled_with(recompile: Callable[[Callable], Callable]) -> Callable[..., None]:
+    """A ``prepare`` for ``update_rate``: each loss method replaced by ``recompile(method)``."""
+
+    def prepare(agent: TD3Agent, _buffer: TensorDictReplayBuffer) -> None:
+        agent._value_loss = recompile(agent.loss.value_loss)
+        agent._actor_loss = recompile(agent.loss.actor_loss)
+
+    return prepare
+
+
+def use_torchrl_actor_loss(agent: TD3Agent, backend: str | None = None) -> None:
+    """Gives ``agent`` TorchRL's own ``TD3Loss.actor_loss`` (both critics), compiled if asked."""
+    agent.loss.__class__ = TD3Loss
+    actor_loss = agent.loss.actor_loss
+    agent._actor_loss = actor_loss if backend is None else compile_loss(actor_loss, backend)
+
+
+def use_torchrl_soft_update(agent: TD3Agent) -> None:
+    """Gives ``agent`` TorchRL's own ``SoftUpdate`` in place of ``ForeachSoftUpdate``."""
+    with warnings.catch_warnings():  # it warns for tau > 0.5
+        warnings.simplefilter("ignore", UserWarning)
+        agent.target_updater = SoftUpdate(agent.loss, tau=1.0 - agent.target_updater.eps)

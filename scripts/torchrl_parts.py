@@ -1,0 +1,81 @@
+"""What walker_rl's TorchRL subclasses buy the update, compiled and eager, side by side.
+
+    python scripts/torchrl_parts.py [--updates 200] [--repeats 3] [--threads 1]
+
+``buffer.sample`` + ``TD3Agent.update`` at the benchmark's sizes (400-300, batch 100,
+uniform sampling from 20,000 of 100,000 slots), each variant in its own process, one after
+the other: as the pipeline runs them (``FirstCriticTD3Loss``, ``ForeachSoftUpdate``,
+``DirectGatherStorage``); with TorchRL's own ``TD3Loss.actor_loss`` (both critics evaluated,
+the first used); with TorchRL's own ``SoftUpdate``; with TorchRL's own
+``LazyTensorStorage.get``; compiled, also with two ``config.patch`` contexts around each
+compiled call, as ``compile_loss`` had them before it set its two settings by hand; and the
+plain-PyTorch update as the reference.
+"""
+
+from __future__ import annotations
+
+import torch
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+
+from walker_rl.agent import TD3Agent
+from walker_rl.bench.measure import BenchSettings, plain_update_steps_per_second
+from walker_rl.bench.variants import (
+    update_rate,
+    use_torchrl_actor_loss,
+    use_torchrl_soft_update,
+    variant_main,
+)
+from walker_rl.compiling import RECOMPILE_LIMIT, CpuBackwardPass
+
+VARIANTS = {  # ratios are against the first
+    "compiled (inductor), TD3Agent's": "compiled",
+    "compiled, TorchRL's TD3Loss.actor_loss": "compiled-actor",
+    "compiled, TorchRL's SoftUpdate": "compiled-soft",
+    "compiled, TorchRL's LazyTensorStorage": "compiled-storage",
+    "compiled, config.patch around each call": "compiled-patch",
+    "eager, TD3Agent's": "eager",
+    "eager, TorchRL's TD3Loss.actor_loss": "eager-actor",
+    "eager, TorchRL's SoftUpdate": "eager-soft",
+    "eager, TorchRL's LazyTensorStorage": "eager-storage",
+    "plain PyTorch (reference)": "plain",
+}
+HEADER = "update, batch 100, {threads} thread"  # the first column of the printed table
+
+
+def patched_around_each_call(agent: TD3Agent, _buffer: TensorDictReplayBuffer) -> None:
+    graph_pass = CpuBackwardPass()
+    for name in ("_value_loss", "_actor_loss"):
+        compiled = getattr(agent, name)
+
+        def call(*args, compiled=compiled, **kwargs):
+            with (
+                torch._inductor.config.patch(joint_custom_pre_pass=graph_pass),
+                torch._dynamo.config.patch(recompile_limit=RECOMPILE_LIMIT),
+            ):
+                return compiled(*args, **kwargs)
+
+        setattr(agent, name, call)
+
+
+def time_variant(variant: str, updates: int, repeats: int) -> float:
+    if variant == "plain":
+        settings = BenchSettings()
+        return plain_update_steps_per_second(settings, settings.batch_size)
+    mode, _, change = variant.partition("-")
+    backend = "inductor" if mode == "compiled" else None
+    prepare = {
+        "": None,
+        "actor": lambda agent, _buffer: use_torchrl_actor_loss(agent, backend),
+        "soft": lambda agent, _buffer: use_torchrl_soft_update(agent),
+        "storage": lambda _agent, buffer: setattr(buffer._storage, "__class__", LazyTensorStorage),
+        "patch": patched_around_each_call,
+    }[change]
+    return update_rate(updates, repeats, backend=backend, prepare=prepare)
+
+
+def main() -> None:
+    variant_main(__file__, __doc__.split("\n")[0], VARIANTS, time_variant, HEADER)
+
+
+if __name__ == "__main__":
+    main()
