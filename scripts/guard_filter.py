@@ -1,6 +1,6 @@
 """What dropping dynamo's structural guards would buy the compiled update (it is not used).
 
-    python scripts/guard_filter.py [--updates 200] [--repeats 3] [--threads 1]
+    python scripts/guard_filter.py [--updates 200] [--repeats 3] [--rounds 1] [--threads 1]
 
 Before each compiled call dynamo checks guards over every TensorDict the loss touches. A
 ``guard_filter_fn`` can keep only the guards on tensors, Python values and global state and

@@ -1,6 +1,6 @@
 """What each rewrite of ``CpuBackwardPass`` buys the inductor-compiled update, variant by variant.
 
-    python scripts/inductor_passes.py [--updates 200] [--repeats 3] [--threads 1]
+    python scripts/inductor_passes.py [--updates 200] [--repeats 3] [--rounds 1] [--threads 1]
 
 Compiled ``TD3Agent`` updates at the benchmark's sizes (400-300, batch 100), each in its own
 process, one after the other, on the same buffer: ``compile_backend=aot_eager``; inductor

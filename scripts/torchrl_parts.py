@@ -1,6 +1,6 @@
 """What walker_rl's TorchRL subclasses buy the update, compiled and eager, side by side.
 
-    python scripts/torchrl_parts.py [--updates 200] [--repeats 3] [--threads 1]
+    python scripts/torchrl_parts.py [--updates 200] [--repeats 3] [--rounds 1] [--threads 1]
 
 ``buffer.sample`` + ``TD3Agent.update`` at the benchmark's sizes (400-300, batch 100,
 uniform sampling from 20,000 of 100,000 slots), each variant in its own process, one after

@@ -1,4 +1,8 @@
-"""The TD3 parts together: networks, TorchRL's TD3Loss, Adam, SoftUpdate, exploration noise."""
+"""The TD3 parts together: networks, TorchRL's TD3Loss and SoftUpdate, Adam, exploration noise.
+
+The loss and the target updater are walker_rl's subclasses of TorchRL's (``losses.py``,
+``target_update.py``): the same numbers, less work per update.
+"""
 
 from __future__ import annotations
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import subprocess
 import sys
 import warnings
@@ -25,10 +26,13 @@ from walker_rl.compiling import compile_loss
 
 
 def variant_parser(description: str, variants: list[str]) -> argparse.ArgumentParser:
-    """``--updates``, ``--repeats``, ``--threads``, and the hidden ``--variant`` of a child."""
+    """``--updates``, ``--repeats``, ``--rounds``, ``--threads``, and a child's ``--variant``."""
     parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--updates", type=int, default=200)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument(
+        "--rounds", type=int, default=1, help="processes per variant, all variants in turn"
+    )
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--variant", choices=variants, help=argparse.SUPPRESS)
     return parser
@@ -37,16 +41,22 @@ def variant_parser(description: str, variants: list[str]) -> argparse.ArgumentPa
 def rates_in_own_processes(
     script: str, variants: dict[str, str], args: argparse.Namespace
 ) -> dict[str, float]:
-    """Runs ``script --variant V`` for each variant in turn; each prints its rate (JSON) last."""
-    rates = {}
-    for name, variant in variants.items():
-        command = [sys.executable, script, "--variant", variant, "--threads", str(args.threads)]
-        command += ["--updates", str(args.updates), "--repeats", str(args.repeats)]
-        result = subprocess.run(command, capture_output=True, text=True)
-        if result.returncode != 0:
-            sys.exit(f"{variant} failed:\n{result.stderr}")
-        rates[name] = json.loads(result.stdout.strip().splitlines()[-1])
-    return rates
+    """Median rate of ``script --variant V`` per variant, over ``args.rounds`` rounds in turn.
+
+    Each child prints its rate (JSON) last. Rounds of all variants in turn, rather than all
+    of one variant's processes together, spread the machine's drifts over every variant.
+    """
+    rates: dict[str, list[float]] = {name: [] for name in variants}
+    for _ in range(args.rounds):
+        for name, variant in variants.items():
+            command = [sys.executable, script, "--variant", variant]
+            command += ["--threads", str(args.threads), "--updates", str(args.updates)]
+            command += ["--repeats", str(args.repeats)]
+            result = subprocess.run(command, capture_output=True, text=True)
+            if result.returncode != 0:
+                sys.exit(f"{variant} failed:\n{result.stderr}")
+            rates[name].append(json.loads(result.stdout.strip().splitlines()[-1]))
+    return {name: statistics.median(values) for name, values in rates.items()}
 
 
 def variant_main(
