@@ -43,6 +43,7 @@ HEADER = "update, batch 100, {threads} thread"  # the first column of the printe
 
 
 def patched_around_each_call(agent: TD3Agent, _buffer: TensorDictReplayBuffer) -> None:
+    """Wraps each compiled loss in the two ``config.patch`` contexts ``compile_loss`` used."""
     graph_pass = CpuBackwardPass()
     for name in ("_value_loss", "_actor_loss"):
         compiled = getattr(agent, name)
@@ -58,6 +59,7 @@ def patched_around_each_call(agent: TD3Agent, _buffer: TensorDictReplayBuffer) -
 
 
 def time_variant(variant: str, updates: int, repeats: int) -> float:
+    """Median updates/s of one variant: ``plain``, or ``MODE[-CHANGE]`` as in ``VARIANTS``."""
     if variant == "plain":
         settings = BenchSettings()
         return plain_update_steps_per_second(settings, settings.batch_size)

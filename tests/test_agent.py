@@ -4,13 +4,15 @@ import pytest
 import torch
 from tensordict import TensorDict
 from torchrl.collectors import Collector
-from torchrl.objectives import TD3Loss
+from torchrl.objectives import SoftUpdate, TD3Loss
 
 from walker_rl.agent import TD3Agent
 from walker_rl.bench.variants import use_torchrl_actor_loss, use_torchrl_soft_update
 from walker_rl.config import AgentConfig
 from walker_rl.envs import make_env
+from walker_rl.losses import FirstCriticTD3Loss
 from walker_rl.networks import xavier_reinit_
+from walker_rl.target_update import ForeachSoftUpdate
 from walker_rl.training import STORED_KEYS
 
 HP = AgentConfig(hidden_sizes=[32, 24])
@@ -138,14 +140,17 @@ def _torchrl_parts_agent(env, hp):
 def test_updates_match_torchrl_td3loss_and_softupdate_exactly(env, batch):
     """FirstCriticTD3Loss and ForeachSoftUpdate are faster, not different: same numbers."""
     ours, theirs = TD3Agent(24, env.action_spec, HP), _torchrl_parts_agent(env, HP)
+    assert isinstance(ours.loss, FirstCriticTD3Loss)
+    assert isinstance(ours.target_updater, ForeachSoftUpdate)
+    assert type(theirs.loss) is TD3Loss and type(theirs.target_updater) is SoftUpdate
     theirs.loss.load_state_dict(ours.loss.state_dict())
-    for agent in (ours, theirs):
+    losses = {}
+    for name, agent in (("ours", ours), ("theirs", theirs)):
         torch.manual_seed(0)  # the target-policy noise
-        losses = [agent.update(batch[i * 64 : (i + 1) * 64]) for i in range(4)]
-        agent.losses = losses
-    for a, b in zip(ours.losses, theirs.losses, strict=True):
+        losses[name] = [agent.update(batch[i * 64 : (i + 1) * 64]) for i in range(4)]
+    for a, b in zip(losses["ours"], losses["theirs"], strict=True):
         assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
-    assert "loss_actor" in ours.losses[-1]
+    assert "loss_actor" in losses["ours"][-1]
     mine, reference = ours.loss.state_dict(), theirs.loss.state_dict()
     assert all(torch.equal(mine[k], reference[k]) for k in reference)
 

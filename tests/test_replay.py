@@ -97,24 +97,38 @@ def test_uniform_buffer_is_torchrl_random_sampler():
 
 
 @pytest.mark.parametrize(
-    "index",
+    ("index", "gathered_directly"),
     [
-        torch.tensor([0, 5, 29, 5]),  # a sampler's: gathered directly
-        torch.tensor([-1, 3]),  # negative: relative to the filled length, as TorchRL's
-        slice(2, 7),
-        7,
-        torch.tensor([], dtype=torch.long),
+        (torch.tensor([0, 5, 29, 5]), True),  # a sampler's
+        (torch.tensor([[1, 2], [3, 29]], dtype=torch.int32), True),
+        (torch.tensor([-1, 3]), False),  # negative: relative to the filled length
+        (torch.arange(30) % 2 == 0, False),  # a mask over the filled rows
+        (slice(2, 7), False),
+        (7, False),
+        (torch.tensor([], dtype=torch.long), False),
     ],
-    ids=["sampled", "negative", "slice", "int", "empty"],
+    ids=["sampled", "int32-2d", "negative", "mask", "slice", "int", "empty"],
 )
-def test_direct_gather_storage_gets_what_lazy_tensor_storage_gets(index):
+@pytest.mark.parametrize("written", [30, 130], ids=["partly-filled", "full-and-wrapped"])
+def test_direct_gather_storage_gets_what_lazy_tensor_storage_gets(
+    monkeypatch, index, gathered_directly, written
+):
     from torchrl.data import LazyTensorStorage
 
-    data = TensorDict({"i": torch.arange(30), "next": {"x": torch.randn(30, 3)}}, [30])
-    ours, theirs = DirectGatherStorage(100), LazyTensorStorage(100)
+    capacity = 100 if written < 100 else 30
+    fields = {"i": torch.arange(written), "next": {"x": torch.randn(written, 3)}}
+    data = TensorDict(fields, [written])
+    ours, theirs = DirectGatherStorage(capacity), LazyTensorStorage(capacity)
     for storage in (ours, theirs):
-        storage.set(torch.arange(30), data)
-    assert (ours.get(index) == theirs.get(index)).all()
+        storage.set(torch.arange(written) % capacity, data)
+    expected = theirs.get(index)
+    if gathered_directly and written < capacity:  # a full storage is indexed by TorchRL's get
+
+        def refuse(*_args):
+            raise AssertionError("went through LazyTensorStorage.get")
+
+        monkeypatch.setattr(LazyTensorStorage, "get", refuse)
+    assert (ours.get(index) == expected).all()
 
 
 def test_direct_gather_storage_refuses_rows_beyond_the_filled_length():

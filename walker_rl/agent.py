@@ -6,8 +6,6 @@ The loss and the target updater are walker_rl's subclasses of TorchRL's (``losse
 
 from __future__ import annotations
 
-import warnings
-
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictSequential
@@ -19,7 +17,7 @@ from walker_rl.compiling import compile_loss
 from walker_rl.config import DEFAULT_COMPILE_BACKEND, AgentConfig
 from walker_rl.losses import FirstCriticTD3Loss
 from walker_rl.networks import make_actor, make_critic
-from walker_rl.target_update import ForeachSoftUpdate
+from walker_rl.target_update import make_soft_update
 
 
 class TD3Agent:
@@ -83,9 +81,7 @@ class TD3Agent:
             # a float would be baked into the compiled graph; a tensor filled in place is not
             self.loss.policy_noise = torch.tensor(hp.sigma_t, device=self.device)
         self.loss.make_value_estimator(ValueEstimators.TD0, gamma=hp.gamma)
-        with warnings.catch_warnings():  # it warns for tau > 0.5, which the paper uses
-            warnings.simplefilter("ignore", UserWarning)
-            self.target_updater = ForeachSoftUpdate(self.loss, tau=hp.tau)
+        self.target_updater = make_soft_update(self.loss, hp.tau)
         self.exploration = AdditiveGaussianModule(
             spec=action_spec,
             sigma_init=hp.sigma_a,

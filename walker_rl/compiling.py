@@ -124,9 +124,9 @@ def compile_loss(
     def call(*args, **kwargs):
         # set and restored by hand: two config.patch contexts cost about 60 us more per call
         saved = inductor_config.joint_custom_pre_pass, dynamo_config.recompile_limit
-        inductor_config.joint_custom_pre_pass = graph_pass
-        dynamo_config.recompile_limit = RECOMPILE_LIMIT
         try:
+            inductor_config.joint_custom_pre_pass = graph_pass
+            dynamo_config.recompile_limit = RECOMPILE_LIMIT
             return compiled(*args, **kwargs)
         finally:
             inductor_config.joint_custom_pre_pass, dynamo_config.recompile_limit = saved

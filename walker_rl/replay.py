@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 import torch
+from tensordict import is_tensor_collection
 from torchrl.data import LazyTensorStorage, RandomSampler, TensorDictReplayBuffer
 from torchrl.data.replay_buffers.samplers import Sampler
 from torchrl.data.replay_buffers.storages import Storage
@@ -114,11 +115,12 @@ class DirectGatherStorage(LazyTensorStorage):
     """``LazyTensorStorage`` that gathers sampled rows straight from its full-size tensors.
 
     Until it is full, ``LazyTensorStorage.get`` first slices every stored tensor to the
-    filled length, then indexes the slice: about 75 us per ``buffer.sample`` here, a third of
-    its cost. For an index tensor whose entries all lie in ``[0, len(storage))``, as every
-    sampler's do, the slice changes nothing, and this storage gathers without it. Any other
-    index (negative entries, slices, out of range) goes through ``LazyTensorStorage.get``.
-    Arguments are ``LazyTensorStorage``'s.
+    filled length, then indexes the slice: a fifth to a third of a ``buffer.sample`` here
+    (docs/benchmarks.md). For an integer index tensor whose entries all lie in
+    ``[0, len(storage))``, as every sampler's do, the slice changes nothing, and this storage
+    gathers without it. Everything else (a full storage, which ``LazyTensorStorage`` already
+    indexes directly; negative entries; masks; slices; non-TensorDict storages) goes through
+    ``LazyTensorStorage.get``. Arguments are ``LazyTensorStorage``'s.
 
     Examples:
         >>> import torch
@@ -133,12 +135,13 @@ class DirectGatherStorage(LazyTensorStorage):
     def get(self, index: Any) -> Any:
         if (
             isinstance(index, torch.Tensor)
-            and not index.is_floating_point()
-            and index.dtype is not torch.bool
-            and index.numel() > 0
             and self.initialized
+            and not self._is_full
+            and index.dtype in (torch.int64, torch.int32)
+            and index.numel() > 0
+            and is_tensor_collection(self._storage)
         ):
-            low, high = torch.aminmax(index)
+            low, high = (int(bound) for bound in torch.aminmax(index))
             if low >= 0 and high < self._len_along_dim0:
                 return self._storage[index]
         return super().get(index)

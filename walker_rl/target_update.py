@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import warnings
+
 import torch
-from torchrl.objectives import SoftUpdate
+from torchrl.objectives import LossModule, SoftUpdate
 
 
 class ForeachSoftUpdate(SoftUpdate):
@@ -13,9 +15,10 @@ class ForeachSoftUpdate(SoftUpdate):
     ``tau = 1 - eps``, as ``SoftUpdate.step`` computes it (the same ``lerp``, so the same
     numbers). ``SoftUpdate`` walks the loss's TensorDicts at every step, which costs about 0.7
     ms for TD3's networks here, several times the arithmetic; this one collects the tensor
-    lists at its first step and reuses them. That relies on the parameters being updated in
-    place, as optimisers and ``load_state_dict`` do; a loss whose parameter tensors are
-    replaced needs a new updater. Arguments are ``SoftUpdate``'s.
+    lists at its first step after ``init_()`` and reuses them. That relies on the parameters
+    being updated in place, as optimisers, ``load_state_dict`` and ``xavier_reinit_`` do;
+    after anything that replaces them (``loss.to(...)``, ``loss.double()``), call ``init_()``
+    again or make a new updater. Arguments are ``SoftUpdate``'s.
 
     Examples:
         >>> import torch
@@ -34,10 +37,16 @@ class ForeachSoftUpdate(SoftUpdate):
 
     _targets_and_sources: tuple[list[torch.Tensor], list[torch.Tensor]] | None = None
 
+    def init_(self) -> None:
+        super().init_()
+        self._targets_and_sources = None
+
     def step(self) -> None:
         if self._targets_and_sources is None:
             if not self.initialized:
                 raise RuntimeError(f"{type(self).__name__}.init_() must run before step()")
+            for name in self._target_names:  # as SoftUpdate.step: builds lazy target params
+                getattr(self.loss_module, name)
             targets, sources = [], []
             for key, source in self._sources.items():
                 target = self._targets.get(f"target_{key}")
@@ -47,3 +56,12 @@ class ForeachSoftUpdate(SoftUpdate):
             self._targets_and_sources = targets, sources
         targets, sources = self._targets_and_sources
         torch._foreach_lerp_(targets, sources, 1.0 - self.eps)
+
+
+def make_soft_update(
+    loss: LossModule, tau: float, updater: type[SoftUpdate] = ForeachSoftUpdate
+) -> SoftUpdate:
+    """``updater(loss, tau=tau)``, without ``SoftUpdate``'s warning for tau > 0.5 (the paper's)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        return updater(loss, tau=tau)

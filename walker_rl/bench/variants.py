@@ -12,7 +12,6 @@ import json
 import statistics
 import subprocess
 import sys
-import warnings
 from collections.abc import Callable
 
 import torch
@@ -23,6 +22,7 @@ from torchrl.objectives import SoftUpdate, TD3Loss
 from walker_rl.agent import TD3Agent
 from walker_rl.bench.measure import BenchSettings, bench_agent, calls_per_second, filled_buffer
 from walker_rl.compiling import compile_loss
+from walker_rl.target_update import make_soft_update
 
 
 def variant_parser(description: str, variants: list[str]) -> argparse.ArgumentParser:
@@ -114,7 +114,9 @@ def update_rate(
     return result
 
 
-def recompiled_with(recompile: Callable[[Callable], Callable]) -> Callable[..., None]:
+def recompiled_with(
+    recompile: Callable[[Callable], Callable],
+) -> Callable[[TD3Agent, TensorDictReplayBuffer], None]:
     """A ``prepare`` for ``update_rate``: each loss method replaced by ``recompile(method)``."""
 
     def prepare(agent: TD3Agent, _buffer: TensorDictReplayBuffer) -> None:
@@ -125,14 +127,19 @@ def recompiled_with(recompile: Callable[[Callable], Callable]) -> Callable[..., 
 
 
 def use_torchrl_actor_loss(agent: TD3Agent, backend: str | None = None) -> None:
-    """Gives ``agent`` TorchRL's own ``TD3Loss.actor_loss`` (both critics), compiled if asked."""
+    """Gives ``agent`` TorchRL's own ``TD3Loss.actor_loss`` (both critics), compiled if asked.
+
+    The loss object stays (its parameters and state); only its class becomes ``TD3Loss``.
+    """
     agent.loss.__class__ = TD3Loss
     actor_loss = agent.loss.actor_loss
     agent._actor_loss = actor_loss if backend is None else compile_loss(actor_loss, backend)
 
 
 def use_torchrl_soft_update(agent: TD3Agent) -> None:
-    """Gives ``agent`` TorchRL's own ``SoftUpdate`` in place of ``ForeachSoftUpdate``."""
-    with warnings.catch_warnings():  # it warns for tau > 0.5
-        warnings.simplefilter("ignore", UserWarning)
-        agent.target_updater = SoftUpdate(agent.loss, tau=1.0 - agent.target_updater.eps)
+    """Gives a new ``agent`` TorchRL's own ``SoftUpdate`` in place of ``ForeachSoftUpdate``.
+
+    Only for an agent that has not trained yet: ``SoftUpdate`` copies the online networks
+    onto the targets, and the tau knob (``walker_rl.knobs``) keeps the old updater.
+    """
+    agent.target_updater = make_soft_update(agent.loss, 1.0 - agent.target_updater.eps, SoftUpdate)
