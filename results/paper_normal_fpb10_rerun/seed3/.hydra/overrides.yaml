@@ -1,0 +1,5 @@
+- experiment=paper_normal
+- seed=3
+- total_episodes=400
+- target_avg10=300
+- progress=false
