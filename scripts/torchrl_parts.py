@@ -8,12 +8,16 @@ the other: as the pipeline runs them (``FirstCriticTD3Loss``, ``ForeachSoftUpdat
 ``DirectGatherStorage``); with TorchRL's own ``TD3Loss.actor_loss`` (both critics evaluated,
 the first used); with TorchRL's own ``SoftUpdate``; with TorchRL's own
 ``LazyTensorStorage.get``; compiled, also with two ``config.patch`` contexts around each
-compiled call, as ``compile_loss`` had them before it set its two settings by hand; and the
-plain-PyTorch update as the reference.
+compiled call, as ``compile_loss`` had them before it set its two settings by hand; eager,
+with tensordict's own ``find_spec`` at every module call (``walker_rl.tensordict_lookups``
+undone); and the plain-PyTorch update as the reference.
 """
 
 from __future__ import annotations
 
+import importlib
+
+import tensordict.base
 import torch
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
@@ -37,6 +41,7 @@ VARIANTS = {  # ratios are against the first
     "eager, TorchRL's TD3Loss.actor_loss": "eager-actor",
     "eager, TorchRL's SoftUpdate": "eager-soft",
     "eager, TorchRL's LazyTensorStorage": "eager-storage",
+    "eager, tensordict's find_spec at every call": "eager-lookups",
     "plain PyTorch (reference)": "plain",
 }
 HEADER = "update, batch 100, {threads} thread"  # the first column of the printed table
@@ -71,6 +76,7 @@ def time_variant(variant: str, updates: int, repeats: int) -> float:
         "soft": lambda agent, _buffer: use_torchrl_soft_update(agent),
         "storage": lambda _agent, buffer: setattr(buffer._storage, "__class__", LazyTensorStorage),
         "patch": patched_around_each_call,
+        "lookups": lambda _agent, _buffer: setattr(tensordict.base, "importlib", importlib),
     }[change]
     return update_rate(updates, repeats, backend=backend, prepare=prepare)
 
