@@ -1,4 +1,4 @@
-"""What walker_rl's TorchRL subclasses buy the update, compiled and eager, side by side.
+"""What walker_rl's TorchRL subclasses buy the compiled update, variant by variant.
 
     python scripts/torchrl_parts.py [--updates 200] [--repeats 3] [--rounds 1] [--threads 1]
 
@@ -7,17 +7,14 @@ uniform sampling from 20,000 of 100,000 slots), each variant in its own process,
 the other: as the pipeline runs them (``FirstCriticTD3Loss``, ``ForeachSoftUpdate``,
 ``DirectGatherStorage``); with TorchRL's own ``TD3Loss.actor_loss`` (both critics evaluated,
 the first used); with TorchRL's own ``SoftUpdate``; with TorchRL's own
-``LazyTensorStorage.get``; compiled, also with two ``config.patch`` contexts around each
-compiled call, as ``compile_loss`` had them before it set its two settings by hand; eager,
-with tensordict's own ``find_spec`` at every module call (``walker_rl.tensordict_lookups``
-undone); and the plain-PyTorch update as the reference.
+``LazyTensorStorage.get``; with two ``config.patch`` contexts around each compiled call, as
+``compile_loss`` had them before it set its two settings by hand; and the plain-PyTorch
+update as the reference. All compiled with inductor, as ``compile=true``; the eager
+variants are timed by ``scripts/update_variants.py``, all in one process.
 """
 
 from __future__ import annotations
 
-import importlib
-
-import tensordict.base
 import torch
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
@@ -37,11 +34,6 @@ VARIANTS = {  # ratios are against the first
     "compiled, TorchRL's SoftUpdate": "compiled-soft",
     "compiled, TorchRL's LazyTensorStorage": "compiled-storage",
     "compiled, config.patch around each call": "compiled-patch",
-    "eager, TD3Agent's": "eager",
-    "eager, TorchRL's TD3Loss.actor_loss": "eager-actor",
-    "eager, TorchRL's SoftUpdate": "eager-soft",
-    "eager, TorchRL's LazyTensorStorage": "eager-storage",
-    "eager, tensordict's find_spec at every call": "eager-lookups",
     "plain PyTorch (reference)": "plain",
 }
 HEADER = "update, batch 100, {threads} thread"  # the first column of the printed table
@@ -68,15 +60,14 @@ def time_variant(variant: str, updates: int, repeats: int) -> float:
     if variant == "plain":
         settings = BenchSettings()
         return plain_update_steps_per_second(settings, settings.batch_size)
-    mode, _, change = variant.partition("-")
-    backend = "inductor" if mode == "compiled" else None
+    _, _, change = variant.partition("-")
+    backend = "inductor"
     prepare = {
         "": None,
         "actor": lambda agent, _buffer: use_torchrl_actor_loss(agent, backend),
         "soft": lambda agent, _buffer: use_torchrl_soft_update(agent),
         "storage": lambda _agent, buffer: setattr(buffer._storage, "__class__", LazyTensorStorage),
         "patch": patched_around_each_call,
-        "lookups": lambda _agent, _buffer: setattr(tensordict.base, "importlib", importlib),
     }[change]
     return update_rate(updates, repeats, backend=backend, prepare=prepare)
 
