@@ -16,7 +16,7 @@ variants are timed by ``scripts/update_variants.py``, all in one process.
 from __future__ import annotations
 
 import torch
-from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.data import TensorDictReplayBuffer
 
 from walker_rl.agent import TD3Agent
 from walker_rl.bench.measure import BenchSettings, plain_update_steps_per_second
@@ -24,6 +24,7 @@ from walker_rl.bench.variants import (
     update_rate,
     use_torchrl_actor_loss,
     use_torchrl_soft_update,
+    use_torchrl_storage,
     variant_main,
 )
 from walker_rl.compiling import RECOMPILE_LIMIT, CpuBackwardPass
@@ -66,7 +67,7 @@ def time_variant(variant: str, updates: int, repeats: int) -> float:
         "": None,
         "actor": lambda agent, _buffer: use_torchrl_actor_loss(agent, backend),
         "soft": lambda agent, _buffer: use_torchrl_soft_update(agent),
-        "storage": lambda _agent, buffer: setattr(buffer._storage, "__class__", LazyTensorStorage),
+        "storage": lambda _agent, buffer: use_torchrl_storage(buffer),
         "patch": patched_around_each_call,
     }[change]
     return update_rate(updates, repeats, backend=backend, prepare=prepare)

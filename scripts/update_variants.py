@@ -24,10 +24,13 @@ from collections.abc import Callable
 
 import tensordict.base
 import torch
-from torchrl.data import LazyTensorStorage
 
 from walker_rl.bench.measure import BenchSettings, bench_agent, filled_buffer
-from walker_rl.bench.variants import use_torchrl_actor_loss, use_torchrl_soft_update
+from walker_rl.bench.variants import (
+    use_torchrl_actor_loss,
+    use_torchrl_soft_update,
+    use_torchrl_storage,
+)
 from walker_rl.tensordict_lookups import cache_module_lookups
 
 DEFAULT = "the pipeline's"
@@ -48,7 +51,7 @@ def make_variant(name: str, settings: BenchSettings) -> Callable[[int], None]:
     elif name == "TorchRL's SoftUpdate":
         use_torchrl_soft_update(agent)
     elif name == "TorchRL's LazyTensorStorage":
-        buffer._storage.__class__ = LazyTensorStorage
+        use_torchrl_storage(buffer)
     uncached = name == "tensordict's find_spec at every call"
 
     def updates(n: int) -> None:

@@ -16,7 +16,7 @@ from collections.abc import Callable
 
 import torch
 from torch._dynamo.utils import counters
-from torchrl.data import TensorDictReplayBuffer
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.objectives import SoftUpdate, TD3Loss
 
 from walker_rl.agent import TD3Agent
@@ -143,3 +143,8 @@ def use_torchrl_soft_update(agent: TD3Agent) -> None:
     onto the targets, and the tau knob (``walker_rl.knobs``) keeps the old updater.
     """
     agent.target_updater = make_soft_update(agent.loss, 1.0 - agent.target_updater.eps, SoftUpdate)
+
+
+def use_torchrl_storage(buffer: TensorDictReplayBuffer) -> None:
+    """Gives ``buffer``'s ``DirectGatherStorage`` TorchRL's own ``LazyTensorStorage.get``."""
+    buffer._storage.__class__ = LazyTensorStorage
