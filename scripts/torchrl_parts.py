@@ -8,9 +8,11 @@ the other: as the pipeline runs them (``FirstCriticTD3Loss``, ``ForeachSoftUpdat
 ``DirectGatherStorage``); with TorchRL's own ``TD3Loss.actor_loss`` (both critics evaluated,
 the first used); with TorchRL's own ``SoftUpdate``; with TorchRL's own
 ``LazyTensorStorage.get``; with two ``config.patch`` contexts around each compiled call, as
-``compile_loss`` had them before it set its two settings by hand; and the plain-PyTorch
-update as the reference. All compiled with inductor, as ``compile=true``; the eager
-variants are timed by ``scripts/update_variants.py``, all in one process.
+``compile_loss`` had them before it set its two settings by hand; with dynamo's guard
+evaluation skipped once both losses have compiled (``skip_guard_eval_unsafe``, not used by
+the pipeline); and the plain-PyTorch update as the reference. All compiled with inductor,
+as ``compile=true``; the eager variants are timed by ``scripts/update_variants.py``, all in
+one process.
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ VARIANTS = {  # ratios are against the first
     "compiled, TorchRL's SoftUpdate": "compiled-soft",
     "compiled, TorchRL's LazyTensorStorage": "compiled-storage",
     "compiled, config.patch around each call": "compiled-patch",
+    "compiled, guard evaluation skipped after warm-up": "compiled-guards",
     "plain PyTorch (reference)": "plain",
 }
 HEADER = "update, batch 100, {threads} thread"  # the first column of the printed table
@@ -56,6 +59,21 @@ def patched_around_each_call(agent: TD3Agent, _buffer: TensorDictReplayBuffer) -
         setattr(agent, name, call)
 
 
+def guards_skipped_after_warm_up(agent: TD3Agent, _buffer: TensorDictReplayBuffer) -> None:
+    """From its 5th call on, runs each compiled loss with ``skip_guard_eval_unsafe``."""
+    for name in ("_value_loss", "_actor_loss"):
+        compiled, calls = getattr(agent, name), [0]
+
+        def call(*args, compiled=compiled, calls=calls, **kwargs):
+            calls[0] += 1
+            if calls[0] < 5:  # the first call compiles; guards must run while it may
+                return compiled(*args, **kwargs)
+            with torch.compiler.set_stance("default", skip_guard_eval_unsafe=True):
+                return compiled(*args, **kwargs)
+
+        setattr(agent, name, call)
+
+
 def time_variant(variant: str, updates: int, repeats: int) -> float:
     """Median updates/s of one variant: ``plain``, or ``MODE[-CHANGE]`` as in ``VARIANTS``."""
     if variant == "plain":
@@ -69,6 +87,7 @@ def time_variant(variant: str, updates: int, repeats: int) -> float:
         "soft": lambda agent, _buffer: use_torchrl_soft_update(agent),
         "storage": lambda _agent, buffer: use_torchrl_storage(buffer),
         "patch": patched_around_each_call,
+        "guards": guards_skipped_after_warm_up,
     }[change]
     return update_rate(updates, repeats, backend=backend, prepare=prepare)
 

@@ -122,7 +122,8 @@ def compile_loss(
 
     @functools.wraps(loss)
     def call(*args, **kwargs):
-        # set and restored by hand: two config.patch contexts cost about 60 us more per call
+        # set and restored by hand: cheaper per call than two config.patch contexts
+        # (scripts/torchrl_parts.py times both)
         saved = inductor_config.joint_custom_pre_pass, dynamo_config.recompile_limit
         try:
             inductor_config.joint_custom_pre_pass = graph_pass

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import random
 import statistics
 import subprocess
 import sys
@@ -31,7 +32,7 @@ def variant_parser(description: str, variants: list[str]) -> argparse.ArgumentPa
     parser.add_argument("--updates", type=int, default=200)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument(
-        "--rounds", type=int, default=1, help="processes per variant, all variants in turn"
+        "--rounds", type=int, default=1, help="processes per variant, in shuffled rounds"
     )
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--variant", choices=variants, help=argparse.SUPPRESS)
@@ -41,14 +42,20 @@ def variant_parser(description: str, variants: list[str]) -> argparse.ArgumentPa
 def rates_in_own_processes(
     script: str, variants: dict[str, str], args: argparse.Namespace
 ) -> dict[str, float]:
-    """Median rate of ``script --variant V`` per variant, over ``args.rounds`` rounds in turn.
+    """Median rate of ``script --variant V`` per variant, over ``args.rounds`` rounds.
 
-    Each child prints its rate (JSON) last. Rounds of all variants in turn, rather than all
-    of one variant's processes together, spread the machine's drifts over every variant.
+    Each child prints its rate (JSON) last. Each round runs every variant once, in a new
+    random order after the first, so that neither the machine's drifts nor a variant's place
+    in the round favour one variant.
     """
     rates: dict[str, list[float]] = {name: [] for name in variants}
-    for _ in range(args.rounds):
-        for name, variant in variants.items():
+    order = random.Random(0)
+    for round_number in range(args.rounds):
+        names = list(variants)
+        if round_number > 0:
+            order.shuffle(names)
+        for name in names:
+            variant = variants[name]
             command = [sys.executable, script, "--variant", variant]
             command += ["--threads", str(args.threads), "--updates", str(args.updates)]
             command += ["--repeats", str(args.repeats)]
