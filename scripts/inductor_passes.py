@@ -1,4 +1,4 @@
-"""What each rewrite of ``CpuBackwardPass`` buys the inductor-compiled update, variant by variant.
+"""What each rewrite of ``CpuBackwardPass``, and two inductor options, buy the compiled update.
 
     python scripts/inductor_passes.py [--updates 200] [--repeats 3] [--rounds 1] [--threads 1]
 
@@ -6,7 +6,10 @@ Compiled ``TD3Agent`` updates at the benchmark's sizes (400-300, batch 100), eac
 process, one after the other, on the same buffer: ``compile_backend=aot_eager``; inductor
 with no graph pass (its partitioner saves ReLU bool masks, and the critics' weight gradients
 arrive transposed); with ReLU masks recomputed; with both rewrites (``TD3Agent``'s, from
-``walker_rl.compiling``); and the plain-PyTorch update as the reference. One process each
+``walker_rl.compiling``); with both rewrites and inductor's C++ wrapper (``cpp_wrapper``: the
+generated code calls its kernels from C++ rather than Python); with both rewrites and
+``max_autotune`` over inductor's C++ GEMM template and ATen's (the template can fuse a
+product's bias and ReLU into it); and the plain-PyTorch update as the reference. One process each
 because torch.compile's cache belongs to the loss's code, which every ``TD3Loss`` shares: in
 one process the second inductor agent would run the first one's graphs. Each process also
 checks that nothing recompiled while it was timed.
@@ -26,10 +29,16 @@ VARIANTS = {  # ratios are against the first
     "inductor, no graph pass": "inductor-none",
     "inductor, ReLU masks recomputed": "inductor-masks",
     "inductor, masks + gradients in parameter layout (TD3Agent's)": "inductor",
+    "same, with cpp_wrapper": "inductor-cpp_wrapper",
+    "same, with max_autotune (C++ GEMM template or ATen)": "inductor-max_autotune",
 }
 PASSES = {
     "inductor-none": CpuBackwardPass(False, False),
     "inductor-masks": CpuBackwardPass(True, False),
+}
+OPTIONS = {  # torch.compile options, with TD3Agent's graph pass
+    "inductor-cpp_wrapper": {"cpp_wrapper": True},
+    "inductor-max_autotune": {"max_autotune": True, "max_autotune_gemm_backends": "CPP,ATEN"},
 }
 
 HEADER = "compiled update (batch 100, {threads} thread)"  # the first column of the printed table
@@ -42,13 +51,15 @@ def time_variant(variant: str, updates: int, repeats: int) -> float:
         return plain_update_steps_per_second(settings, settings.batch_size)
     if variant == "aot_eager":
         return update_rate(updates, repeats, backend="aot_eager")
-    graph_pass = PASSES.get(variant)  # None: TD3Agent's own compile_loss
-    prepare = (
-        None
-        if graph_pass is None
-        else recompiled_with(partial(compile_loss, backend="inductor", graph_pass=graph_pass))
+    if variant == "inductor":  # TD3Agent's own compile_loss
+        return update_rate(updates, repeats)
+    recompile = partial(
+        compile_loss,
+        backend="inductor",
+        options=OPTIONS.get(variant),
+        graph_pass=PASSES.get(variant),  # None: both rewrites
     )
-    return update_rate(updates, repeats, prepare=prepare)
+    return update_rate(updates, repeats, prepare=recompiled_with(recompile))
 
 
 def main() -> None:

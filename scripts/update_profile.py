@@ -1,0 +1,124 @@
+"""How much of each TD3 update is matrix products, and what that leaves as a ceiling.
+
+    python scripts/update_profile.py [--threads 1] [--updates 200] [--no-sb3]
+
+Runs ``torch.profiler`` over the plain-PyTorch update, the pipeline's eager update and its
+compiled (inductor) update, at the benchmark's sizes (400-300, batch 100, uniform sampling
+from 20,000 of 100,000 slots), and splits each update's operator self time into matrix
+products (``mm``, ``addmm``, ``bmm``), the fused Adam kernel, dynamo's guard check, and
+everything else (Python, TensorDict, autograd, element-wise and inductor kernels). The
+profiler slows the small operators; the matrix products, a few large kernels, hardly, so
+their time is taken from the profile and each update's total from the same update timed
+without it.
+
+Then the ceiling: a loop whose update were its matrix products alone (the fastest of the
+three's), and whose collection were the raw env step alone, against Stable-Baselines3's
+TD3 with the same settings, timed in the same command; and each update with the raw env
+step, a loop whose collection cost nothing more than the env.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections import defaultdict
+from collections.abc import Callable
+
+import torch
+from torch.profiler import ProfilerActivity, profile
+
+from walker_rl.bench.measure import (
+    BenchSettings,
+    _plain_batch,
+    bench_agent,
+    calls_per_second,
+    env_steps_per_second,
+    filled_buffer,
+    flops_per_update,
+    plain_td3,
+    sb3_frames_per_second,
+)
+
+MATRIX_PRODUCTS = {"aten::mm", "aten::addmm", "aten::bmm", "aten::baddbmm"}
+PARTS = {"aten::_fused_adam_": "fused Adam kernel", "TorchDynamo Cache Lookup": "guard check"}
+
+
+def pipeline_update(compile_backend: str | None) -> Callable[[], object]:
+    settings = BenchSettings()
+    buffer = filled_buffer()
+    agent = bench_agent(settings, compile_backend=compile_backend)
+    return lambda: agent.update(buffer.sample(settings.batch_size))
+
+
+def plain_update() -> Callable[[], object]:
+    settings = BenchSettings()
+    td3 = plain_td3(settings)
+    store = _plain_batch(20_000, torch.Generator().manual_seed(0))
+
+    def update() -> None:
+        index = torch.randint(0, 20_000, (settings.batch_size,))
+        td3.update(*[column[index] for column in store])
+
+    return update
+
+
+def split(update: Callable[[], object], updates: int) -> dict[str, float]:
+    """Milliseconds per update: the unprofiled total, and each part's profiled self time."""
+    for _ in range(30):  # warm-up: compiled losses compile here
+        update()
+    total_ms = 1e3 / calls_per_second(update, updates, repeats=3, warmup=0)
+    with profile(activities=[ProfilerActivity.CPU]) as profiler:
+        for _ in range(updates):
+            update()
+    parts: dict[str, float] = defaultdict(float)
+    for event in profiler.key_averages():
+        name = "matrix products" if event.key in MATRIX_PRODUCTS else PARTS.get(event.key)
+        if name is not None:
+            parts[name] += event.self_cpu_time_total / 1e3 / updates
+    parts["everything else"] = total_ms - sum(parts.values())
+    return {"total": total_ms, **parts}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--updates", type=int, default=200)
+    parser.add_argument("--no-sb3", action="store_true", help="skip the Stable-Baselines3 run")
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    settings = BenchSettings()
+
+    splits = {
+        "plain PyTorch": split(plain_update(), args.updates),
+        "pipeline, eager": split(pipeline_update(None), args.updates),
+        "pipeline, compiled (inductor)": split(pipeline_update("inductor"), args.updates),
+    }
+    rows = ["matrix products", "fused Adam kernel", "guard check", "everything else", "total"]
+    print(f"| ms per update, batch 100, {args.threads} thread | " + " | ".join(splits) + " |")
+    print("|---" * (len(splits) + 1) + "|")
+    for row in rows:
+        cells = []
+        for parts in splits.values():
+            value = parts.get(row, 0.0)
+            cells.append(f"{value:.2f} ({value / parts['total']:.0%})")
+        print(f"| {row} | " + " | ".join(cells) + " |")
+
+    fastest = min(splits, key=lambda name: splits[name]["matrix products"])
+    gemm_ms = splits[fastest]["matrix products"]
+    gflops = flops_per_update(settings, settings.batch_size) / (gemm_ms / 1e3) / 1e9
+    env_ms = 1e3 / env_steps_per_second(settings)
+    ceiling = 1e3 / (gemm_ms + env_ms)
+    print(f"\nfewest matrix-product ms ({fastest}): {gemm_ms:.2f} ms, {gflops:.0f} GFLOP/s")
+    print(f"raw env step: {env_ms:.2f} ms")
+    print(f"ceiling, matrix products + env step per frame: {ceiling:.0f} frames/s")
+    sb3 = None if args.no_sb3 else sb3_frames_per_second(settings)
+    if sb3 is not None:
+        print(f"Stable-Baselines3 TD3, end to end: {sb3:.0f} frames/s")
+        print(f"ceiling / Stable-Baselines3: {ceiling / sb3:.2f}")
+        print(f"2x Stable-Baselines3 allows {1e3 / (2 * sb3):.2f} ms per frame")
+        for name, parts in splits.items():
+            loop = 1e3 / (parts["total"] + env_ms)
+            print(f"{name} update + raw env step: {loop:.0f} frames/s, {loop / sb3:.2f}x SB3")
+
+
+if __name__ == "__main__":
+    main()
