@@ -9,9 +9,10 @@ products (``mm``, ``addmm``, ``bmm``), the fused Adam kernel, dynamo's guard che
 everything else (Python, TensorDict, autograd, element-wise and inductor kernels). The
 profiler slows the small operators; the matrix products, a few large kernels, hardly, so
 their time is taken from the profile and each update's total from the same update timed
-without it.
+without it ("everything else" is that total less the profiled parts; the profiled total is
+printed too, to show how much the profiler added).
 
-Then the ceiling: a loop whose update were its matrix products alone (the fastest of the
+Then the ceiling: a loop whose update were its matrix products alone (the fewest of the
 three's), and whose collection were the raw env step alone, against Stable-Baselines3's
 TD3 with the same settings, timed in the same command; and each update with the raw env
 step, a loop whose collection cost nothing more than the env.
@@ -20,21 +21,21 @@ step, a loop whose collection cost nothing more than the env.
 from __future__ import annotations
 
 import argparse
+import time
 from collections import defaultdict
 from collections.abc import Callable
 
 import torch
+from torch._dynamo.utils import counters
 from torch.profiler import ProfilerActivity, profile
 
 from walker_rl.bench.measure import (
     BenchSettings,
-    _plain_batch,
-    bench_agent,
     calls_per_second,
     env_steps_per_second,
-    filled_buffer,
     flops_per_update,
-    plain_td3,
+    pipeline_update,
+    plain_update,
     sb3_frames_per_second,
 )
 
@@ -42,40 +43,27 @@ MATRIX_PRODUCTS = {"aten::mm", "aten::addmm", "aten::bmm", "aten::baddbmm"}
 PARTS = {"aten::_fused_adam_": "fused Adam kernel", "TorchDynamo Cache Lookup": "guard check"}
 
 
-def pipeline_update(compile_backend: str | None) -> Callable[[], object]:
-    settings = BenchSettings()
-    buffer = filled_buffer()
-    agent = bench_agent(settings, compile_backend=compile_backend)
-    return lambda: agent.update(buffer.sample(settings.batch_size))
-
-
-def plain_update() -> Callable[[], object]:
-    settings = BenchSettings()
-    td3 = plain_td3(settings)
-    store = _plain_batch(20_000, torch.Generator().manual_seed(0))
-
-    def update() -> None:
-        index = torch.randint(0, 20_000, (settings.batch_size,))
-        td3.update(*[column[index] for column in store])
-
-    return update
-
-
 def split(update: Callable[[], object], updates: int) -> dict[str, float]:
-    """Milliseconds per update: the unprofiled total, and each part's profiled self time."""
+    """Milliseconds per update: the unprofiled total, each part's profiled self time, and the
+    profiled total (how much the profiler slowed the update down)."""
     for _ in range(30):  # warm-up: compiled losses compile here
         update()
+    graphs = counters["stats"]["unique_graphs"]
     total_ms = 1e3 / calls_per_second(update, updates, repeats=3, warmup=0)
+    start = time.perf_counter()
     with profile(activities=[ProfilerActivity.CPU]) as profiler:
         for _ in range(updates):
             update()
+    profiled_ms = (time.perf_counter() - start) * 1e3 / updates
+    if counters["stats"]["unique_graphs"] != graphs:
+        raise RuntimeError("the update recompiled while it was timed")
     parts: dict[str, float] = defaultdict(float)
     for event in profiler.key_averages():
         name = "matrix products" if event.key in MATRIX_PRODUCTS else PARTS.get(event.key)
         if name is not None:
             parts[name] += event.self_cpu_time_total / 1e3 / updates
     parts["everything else"] = total_ms - sum(parts.values())
-    return {"total": total_ms, **parts}
+    return {"total": total_ms, **parts, "total, profiled": profiled_ms}
 
 
 def main() -> None:
@@ -86,13 +74,17 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     settings = BenchSettings()
+    batch = settings.batch_size
 
     splits = {
-        "plain PyTorch": split(plain_update(), args.updates),
-        "pipeline, eager": split(pipeline_update(None), args.updates),
-        "pipeline, compiled (inductor)": split(pipeline_update("inductor"), args.updates),
+        "plain PyTorch": split(plain_update(settings, batch), args.updates),
+        "pipeline, eager": split(pipeline_update(settings, batch), args.updates),
+        "pipeline, compiled (inductor)": split(
+            pipeline_update(settings, batch, compile_backend="inductor"), args.updates
+        ),
     }
     rows = ["matrix products", "fused Adam kernel", "guard check", "everything else", "total"]
+    rows.append("total, profiled")
     print(f"| ms per update, batch 100, {args.threads} thread | " + " | ".join(splits) + " |")
     print("|---" * (len(splits) + 1) + "|")
     for row in rows:
@@ -102,12 +94,16 @@ def main() -> None:
             cells.append(f"{value:.2f} ({value / parts['total']:.0%})")
         print(f"| {row} | " + " | ".join(cells) + " |")
 
-    fastest = min(splits, key=lambda name: splits[name]["matrix products"])
-    gemm_ms = splits[fastest]["matrix products"]
-    gflops = flops_per_update(settings, settings.batch_size) / (gemm_ms / 1e3) / 1e9
+    flops = flops_per_update(settings, batch)
+    print()
+    for name, parts in splits.items():
+        gflops = flops / (parts["matrix products"] / 1e3) / 1e9
+        print(f"{name}: {flops / 1e9:.3f} GFLOP per update, products at {gflops:.0f} GFLOP/s")
+    fewest = min(splits, key=lambda name: splits[name]["matrix products"])
+    gemm_ms = splits[fewest]["matrix products"]
     env_ms = 1e3 / env_steps_per_second(settings)
     ceiling = 1e3 / (gemm_ms + env_ms)
-    print(f"\nfewest matrix-product ms ({fastest}): {gemm_ms:.2f} ms, {gflops:.0f} GFLOP/s")
+    print(f"fewest matrix-product time ({fewest}): {gemm_ms:.2f} ms")
     print(f"raw env step: {env_ms:.2f} ms")
     print(f"ceiling, matrix products + env step per frame: {ceiling:.0f} frames/s")
     sb3 = None if args.no_sb3 else sb3_frames_per_second(settings)

@@ -163,14 +163,21 @@ def filled_buffer(sampler: str = "uniform") -> TensorDictReplayBuffer:
     return buffer
 
 
+def pipeline_update(
+    s: BenchSettings, batch_size: int, sampler: str = "uniform", compile_backend: str | None = None
+) -> Callable[[], object]:
+    """One ``buffer.sample`` + ``TD3Agent.update``, as the training loop calls them."""
+    agent = bench_agent(s, compile_backend=compile_backend)
+    buffer = filled_buffer(sampler)
+    return lambda: agent.update(buffer.sample(batch_size))
+
+
 def update_steps_per_second(
     s: BenchSettings, batch_size: int, sampler: str, compile_backend: str | None = None
 ) -> float:
-    """The pipeline's ``buffer.sample`` + ``TD3Agent.update``, as the training loop calls them."""
-    agent = bench_agent(s, compile_backend=compile_backend)
-    buffer = filled_buffer(sampler)
+    """The pipeline's updates/s (``pipeline_update``)."""
     return calls_per_second(
-        lambda: agent.update(buffer.sample(batch_size)),
+        pipeline_update(s, batch_size, sampler, compile_backend),
         s.updates,
         s.repeats,
         warmup=20 if compile_backend else 10,  # compiling happens in the warm-up, untimed
@@ -204,16 +211,21 @@ def _plain_batch(batch_size: int, generator: torch.Generator) -> list[torch.Tens
     ]
 
 
-def plain_update_steps_per_second(s: BenchSettings, batch_size: int) -> float:
-    """The no-framework reference: ``PlainTD3.update`` on tensors indexed from a flat store."""
+def plain_update(s: BenchSettings, batch_size: int) -> Callable[[], object]:
+    """One no-framework update: ``PlainTD3.update`` on rows indexed from a flat store."""
     td3 = plain_td3(s)
     store = _plain_batch(20_000, torch.Generator().manual_seed(0))
 
-    def sample() -> list[torch.Tensor]:
+    def update() -> object:
         index = torch.randint(0, 20_000, (batch_size,))
-        return [column[index] for column in store]
+        return td3.update(*[column[index] for column in store])
 
-    return calls_per_second(lambda: td3.update(*sample()), s.updates, s.repeats, warmup=10)
+    return update
+
+
+def plain_update_steps_per_second(s: BenchSettings, batch_size: int) -> float:
+    """The no-framework reference's updates/s (``plain_update``)."""
+    return calls_per_second(plain_update(s, batch_size), s.updates, s.repeats, warmup=10)
 
 
 def flops_per_update(s: BenchSettings, batch_size: int) -> float:
