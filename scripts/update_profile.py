@@ -26,7 +26,6 @@ from collections import defaultdict
 from collections.abc import Callable
 
 import torch
-from torch._dynamo.utils import counters
 from torch.profiler import ProfilerActivity, profile
 
 from walker_rl.bench.measure import (
@@ -38,6 +37,7 @@ from walker_rl.bench.measure import (
     plain_update,
     sb3_frames_per_second,
 )
+from walker_rl.bench.variants import no_recompiles
 
 MATRIX_PRODUCTS = {"aten::mm", "aten::addmm", "aten::bmm", "aten::baddbmm"}
 PARTS = {"aten::_fused_adam_": "fused Adam kernel", "TorchDynamo Cache Lookup": "guard check"}
@@ -48,15 +48,13 @@ def split(update: Callable[[], object], updates: int) -> dict[str, float]:
     profiled total (how much the profiler slowed the update down)."""
     for _ in range(30):  # warm-up: compiled losses compile here
         update()
-    graphs = counters["stats"]["unique_graphs"]
-    total_ms = 1e3 / calls_per_second(update, updates, repeats=3, warmup=0)
-    start = time.perf_counter()
-    with profile(activities=[ProfilerActivity.CPU]) as profiler:
-        for _ in range(updates):
-            update()
-    profiled_ms = (time.perf_counter() - start) * 1e3 / updates
-    if counters["stats"]["unique_graphs"] != graphs:
-        raise RuntimeError("the update recompiled while it was timed")
+    with no_recompiles("the update"):
+        total_ms = 1e3 / calls_per_second(update, updates, repeats=3, warmup=0)
+        start = time.perf_counter()
+        with profile(activities=[ProfilerActivity.CPU]) as profiler:
+            for _ in range(updates):
+                update()
+        profiled_ms = (time.perf_counter() - start) * 1e3 / updates
     parts: dict[str, float] = defaultdict(float)
     for event in profiler.key_averages():
         name = "matrix products" if event.key in MATRIX_PRODUCTS else PARTS.get(event.key)

@@ -24,8 +24,10 @@ from collections.abc import Callable
 
 import tensordict.base
 import torch
+from torchrl.data import TensorDictReplayBuffer
 
-from walker_rl.bench.measure import BenchSettings, bench_agent, filled_buffer
+from walker_rl.agent import TD3Agent
+from walker_rl.bench.measure import BenchSettings, pipeline_update
 from walker_rl.bench.variants import (
     use_torchrl_actor_loss,
     use_torchrl_soft_update,
@@ -38,20 +40,23 @@ DEFAULT = "the pipeline's"
 
 def make_variant(name: str, settings: BenchSettings) -> Callable[[int], None]:
     """A function making ``n`` updates of variant ``name``, on its own agent and buffer."""
-    agent, buffer = bench_agent(settings), filled_buffer()
-    if name == "TorchRL's vmap over the critics":
-        agent.loss.deactivate_vmap = False
-        agent.loss._make_vmap()
-    elif name == "foreach Adam instead of fused":
-        for optimizer in agent.optimizers:
-            for group in optimizer.param_groups:
-                group["fused"], group["foreach"] = False, True
-    elif name == "TorchRL's TD3Loss.actor_loss":
-        use_torchrl_actor_loss(agent)
-    elif name == "TorchRL's SoftUpdate":
-        use_torchrl_soft_update(agent)
-    elif name == "TorchRL's LazyTensorStorage":
-        use_torchrl_storage(buffer)
+
+    def prepare(agent: TD3Agent, buffer: TensorDictReplayBuffer) -> None:
+        if name == "TorchRL's vmap over the critics":
+            agent.loss.deactivate_vmap = False
+            agent.loss._make_vmap()
+        elif name == "foreach Adam instead of fused":
+            for optimizer in agent.optimizers:
+                for group in optimizer.param_groups:
+                    group["fused"], group["foreach"] = False, True
+        elif name == "TorchRL's TD3Loss.actor_loss":
+            use_torchrl_actor_loss(agent)
+        elif name == "TorchRL's SoftUpdate":
+            use_torchrl_soft_update(agent)
+        elif name == "TorchRL's LazyTensorStorage":
+            use_torchrl_storage(buffer)
+
+    update = pipeline_update(settings, settings.batch_size, prepare=prepare)
     uncached = name == "tensordict's find_spec at every call"
 
     def updates(n: int) -> None:
@@ -59,7 +64,7 @@ def make_variant(name: str, settings: BenchSettings) -> Callable[[int], None]:
             tensordict.base.importlib = importlib
         try:
             for _ in range(n):
-                agent.update(buffer.sample(settings.batch_size))
+                update()
         finally:
             cache_module_lookups()
 

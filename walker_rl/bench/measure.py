@@ -164,11 +164,21 @@ def filled_buffer(sampler: str = "uniform") -> TensorDictReplayBuffer:
 
 
 def pipeline_update(
-    s: BenchSettings, batch_size: int, sampler: str = "uniform", compile_backend: str | None = None
+    s: BenchSettings,
+    batch_size: int,
+    sampler: str = "uniform",
+    compile_backend: str | None = None,
+    prepare: Callable[[TD3Agent, TensorDictReplayBuffer], None] | None = None,
 ) -> Callable[[], object]:
-    """One ``buffer.sample`` + ``TD3Agent.update``, as the training loop calls them."""
+    """One ``buffer.sample`` + ``TD3Agent.update``, as the training loop calls them.
+
+    ``prepare(agent, buffer)``, if given, may change the new agent and buffer first (the
+    variant scripts swap in other parts this way).
+    """
     agent = bench_agent(s, compile_backend=compile_backend)
     buffer = filled_buffer(sampler)
+    if prepare is not None:
+        prepare(agent, buffer)
     return lambda: agent.update(buffer.sample(batch_size))
 
 

@@ -13,7 +13,8 @@ import random
 import statistics
 import subprocess
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 import torch
 from torch._dynamo.utils import counters
@@ -21,7 +22,7 @@ from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.objectives import SoftUpdate, TD3Loss
 
 from walker_rl.agent import TD3Agent
-from walker_rl.bench.measure import BenchSettings, bench_agent, calls_per_second, filled_buffer
+from walker_rl.bench.measure import BenchSettings, calls_per_second, pipeline_update
 from walker_rl.compiling import compile_loss
 from walker_rl.target_update import make_soft_update
 
@@ -91,6 +92,15 @@ def variant_main(
         print(f"| {name} | {value:.0f} | {value / rates[first]:.2f}x |")
 
 
+@contextmanager
+def no_recompiles(what: str) -> Iterator[None]:
+    """Raises on leaving if torch.compile made a new graph inside: ``what`` recompiled."""
+    graphs = counters["stats"]["unique_graphs"]
+    yield
+    if counters["stats"]["unique_graphs"] != graphs:
+        raise RuntimeError(f"{what} recompiled while it was timed")
+
+
 def update_rate(
     updates: int,
     repeats: int,
@@ -104,21 +114,13 @@ def update_rate(
     raises.
     """
     settings = BenchSettings()
-    buffer = filled_buffer()
-    agent = bench_agent(settings, compile_backend=backend)
-    if prepare is not None:
-        prepare(agent, buffer)
-
-    def update() -> None:
-        agent.update(buffer.sample(settings.batch_size))
-
+    update = pipeline_update(
+        settings, settings.batch_size, compile_backend=backend, prepare=prepare
+    )
     for _ in range(20):
         update()
-    graphs = counters["stats"]["unique_graphs"]
-    result = calls_per_second(update, updates, repeats, warmup=0)
-    if counters["stats"]["unique_graphs"] != graphs:
-        raise RuntimeError(f"the {backend} update recompiled while it was timed")
-    return result
+    with no_recompiles(f"the {backend} update"):
+        return calls_per_second(update, updates, repeats, warmup=0)
 
 
 def recompiled_with(
