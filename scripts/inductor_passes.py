@@ -8,8 +8,9 @@ with no graph pass (its partitioner saves ReLU bool masks, and the critics' weig
 arrive transposed); with ReLU masks recomputed; with both rewrites (``TD3Agent``'s, from
 ``walker_rl.compiling``); with both rewrites and inductor's C++ wrapper (``cpp_wrapper``: the
 generated code calls its kernels from C++ rather than Python); with both rewrites and
-``max_autotune`` over inductor's C++ GEMM template and ATen's (the template can fuse a
-product's bias and ReLU into it); and the plain-PyTorch update as the reference. One process each
+``max_autotune`` over inductor's C++ GEMM template and ATen's (in torch 2.13 the template is
+a candidate for the critics' batched products only: for ``mm``/``addmm`` it needs constant
+weights); and the plain-PyTorch update as the reference. One process each
 because torch.compile's cache belongs to the loss's code, which every ``TD3Loss`` shares: in
 one process the second inductor agent would run the first one's graphs. Each process also
 checks that nothing recompiled while it was timed.
