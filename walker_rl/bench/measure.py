@@ -221,14 +221,22 @@ def _plain_batch(batch_size: int, generator: torch.Generator) -> list[torch.Tens
     ]
 
 
-def plain_update(s: BenchSettings, batch_size: int) -> Callable[[], object]:
-    """One no-framework update: ``PlainTD3.update`` on rows indexed from a flat store."""
+def plain_update(
+    s: BenchSettings,
+    batch_size: int,
+    make_step: Callable[[PlainTD3], Callable[..., object]] | None = None,
+) -> Callable[[], object]:
+    """One no-framework update: ``PlainTD3.update`` on rows indexed from a flat store.
+
+    ``make_step(td3)``, if given, returns what to call on the rows instead of ``td3.update``.
+    """
     td3 = plain_td3(s)
+    step = td3.update if make_step is None else make_step(td3)
     store = _plain_batch(20_000, torch.Generator().manual_seed(0))
 
     def update() -> object:
         index = torch.randint(0, 20_000, (batch_size,))
-        return td3.update(*[column[index] for column in store])
+        return step(*[column[index] for column in store])
 
     return update
 
