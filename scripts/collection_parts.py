@@ -2,37 +2,44 @@
 
     python scripts/collection_parts.py [--frames 3000] [--rounds 5] [--threads 1]
 
-Layers, inner to outer, each with random actions where it steps the env: the gymnasium env
-as ``make_env`` builds it (``SeedEachEpisode``: a new Box2D world per episode); TorchRL's
-``GymWrapper`` around it (``step_and_maybe_reset``); the whole ``make_env`` env, with its
-transforms (raw-reward copy, ``MinRewardClip``, ``RewardSum``, ``StepCounter``); the actor
-network on an observation tensor; the actor ``TensorDictModule`` on a one-frame TensorDict;
-the exploration policy (actor + ``AdditiveGaussianModule``); and TorchRL's ``Collector``
-with that policy at 10 frames per batch, as ``train.py`` collects. All in one process, in
-rounds (each in a new random order after the first); the table gives each layer's median
-time per frame and what it adds to the layer it wraps.
+Layers, inner to outer: the gymnasium env as ``make_env`` builds it (``SeedEachEpisode``: a
+new Box2D world per episode); TorchRL's ``GymWrapper`` around it (``step_and_maybe_reset``);
+the whole ``make_env`` env, with its transforms (raw-reward copy, ``MinRewardClip``,
+``RewardSum``, ``StepCounter``); the actor network on an observation tensor; the actor
+``TensorDictModule`` on a one-frame TensorDict; the exploration policy (actor +
+``AdditiveGaussianModule``); and TorchRL's ``Collector`` with that policy at 10 frames per
+batch, as ``train.py`` collects. All in one process, in rounds (each in a new random order
+after the first); the table gives each layer's median time per frame and what it adds to
+the layer it wraps.
+
+The env layers step with random actions, the ``Collector`` with its untrained policy's, so
+their episodes end at other times (a new world costs about 3 ms per episode); and the env
+and policy layers draw or copy their inputs (``action_spec.rand()``, ``clone(False)``),
+which the ``Collector`` does not. So "the Collector's own work", the difference between
+these unlike runs, is approximate.
 """
 
 from __future__ import annotations
 
 import argparse
-import random
 import statistics
 import time
 from collections.abc import Callable
 from functools import partial
+from typing import Literal
 
 import gymnasium as gym
 import torch
-from torchrl.collectors import Collector
 
-from walker_rl.bench.measure import BenchSettings, bench_agent
+from walker_rl.bench.measure import BenchSettings, bench_agent, bench_collector, round_orders
 from walker_rl.envs import ENV_ID, SeedEachEpisode, make_env
 
 FRAMES_PER_BATCH = 10  # train.py's default
+Run = Callable[[], None]  # steps through the frames of one round
 
 
-def gym_steps(frames: int) -> Callable[[], None]:
+def gym_steps(frames: int) -> Run:
+    """``frames`` random-action steps of the gymnasium env, reset when an episode ends."""
     env = SeedEachEpisode(partial(gym.make, ENV_ID), base_seed=0)
     env.reset(seed=0)
     env.action_space.seed(0)
@@ -46,21 +53,28 @@ def gym_steps(frames: int) -> Callable[[], None]:
     return run
 
 
-def torchrl_steps(frames: int, transforms: bool) -> Callable[[], None]:
+def torchrl_steps(frames: int, transforms: bool) -> Run:
+    """``frames`` random-action ``step_and_maybe_reset`` calls of ``make_env``'s env.
+
+    Without ``transforms``, of the ``GymWrapper`` inside it.
+    """
     env = make_env("normal", seed=0)
     env = env if transforms else env.base_env
-    state = [env.reset()]
+    frame = env.reset()
 
     def run() -> None:
+        nonlocal frame
         for _ in range(frames):
-            frame = state[0]
             frame.set("action", env.action_spec.rand())
-            _, state[0] = env.step_and_maybe_reset(frame)
+            _, frame = env.step_and_maybe_reset(frame)
 
     return run
 
 
-def policy_calls(frames: int, what: str) -> Callable[[], None]:
+def policy_calls(frames: int, what: Literal["network", "actor", "policy"]) -> Run:
+    """``frames`` calls, without gradients, of the actor's network on an observation tensor,
+    of the actor ``TensorDictModule``, or of the exploration policy, on a one-frame TensorDict.
+    """
     env = make_env("normal", seed=0)
     agent = bench_agent(BenchSettings(), env)
     frame = env.reset()
@@ -78,16 +92,10 @@ def policy_calls(frames: int, what: str) -> Callable[[], None]:
     return run
 
 
-def collector_frames(frames: int) -> Callable[[], None]:
+def collector_batches(frames: int) -> Run:
+    """``frames`` frames of the pipeline's ``Collector``, in batches of ``FRAMES_PER_BATCH``."""
     env = make_env("normal", seed=0)
-    agent = bench_agent(BenchSettings(), env)
-    collector = Collector(
-        env,
-        agent.exploration_policy,
-        frames_per_batch=FRAMES_PER_BATCH,
-        total_frames=-1,
-        auto_register_policy_transforms=False,
-    )
+    collector = bench_collector(env, bench_agent(BenchSettings(), env), FRAMES_PER_BATCH, -1)
     batches = iter(collector)
 
     def run() -> None:
@@ -97,28 +105,22 @@ def collector_frames(frames: int) -> Callable[[], None]:
     return run
 
 
-LAYERS = {  # name: (what it wraps, or None; how to build it)
-    "gymnasium env (SeedEachEpisode)": (None, gym_steps),
-    "TorchRL GymWrapper": (
-        "gymnasium env (SeedEachEpisode)",
-        partial(torchrl_steps, transforms=False),
-    ),
-    "make_env: GymWrapper + transforms": (
-        "TorchRL GymWrapper",
-        partial(torchrl_steps, transforms=True),
-    ),
-    "actor network on a tensor": (None, partial(policy_calls, what="network")),
-    "actor TensorDictModule": ("actor network on a tensor", partial(policy_calls, what="actor")),
-    "exploration policy (actor + AdditiveGaussianModule)": (
-        "actor TensorDictModule",
-        partial(policy_calls, what="policy"),
-    ),
-    f"Collector, {FRAMES_PER_BATCH} frames per batch": (None, collector_frames),
+GYM = "gymnasium env (SeedEachEpisode)"
+WRAPPER = "TorchRL GymWrapper"
+ENV = "make_env's env (GymWrapper + transforms)"
+NETWORK = "actor network on a tensor"
+ACTOR = "actor TensorDictModule"
+POLICY = "exploration policy (actor + AdditiveGaussianModule)"
+COLLECTOR = f"Collector, {FRAMES_PER_BATCH} frames per batch"
+LAYERS: dict[str, tuple[str | None, Callable[[int], Run]]] = {  # (what it wraps, builder)
+    GYM: (None, gym_steps),
+    WRAPPER: (GYM, partial(torchrl_steps, transforms=False)),
+    ENV: (WRAPPER, partial(torchrl_steps, transforms=True)),
+    NETWORK: (None, partial(policy_calls, what="network")),
+    ACTOR: (NETWORK, partial(policy_calls, what="actor")),
+    POLICY: (ACTOR, partial(policy_calls, what="policy")),
+    COLLECTOR: (None, collector_batches),
 }
-ENV, POLICY = (
-    "make_env: GymWrapper + transforms",
-    "exploration policy (actor + AdditiveGaussianModule)",
-)
 
 
 def main() -> None:
@@ -127,16 +129,14 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args()
+    if args.frames < FRAMES_PER_BATCH or args.frames % FRAMES_PER_BATCH:
+        parser.error(f"--frames={args.frames}: must be a positive multiple of {FRAMES_PER_BATCH}")
     torch.set_num_threads(args.threads)
     runs = {name: build(args.frames) for name, (_, build) in LAYERS.items()}
     for run in runs.values():
         run()  # warm-up: first episodes, lazy set-up
     times: dict[str, list[float]] = {name: [] for name in LAYERS}
-    order = random.Random(0)
-    for round_number in range(args.rounds):
-        names = list(LAYERS)
-        if round_number > 0:
-            order.shuffle(names)
+    for names in round_orders(list(LAYERS), args.rounds):
         for name in names:
             start = time.perf_counter()
             runs[name]()
@@ -147,9 +147,8 @@ def main() -> None:
     for name, (wraps, _) in LAYERS.items():
         added = f"{ms[name] - ms[wraps]:+.3f}" if wraps else ""
         print(f"| {name} | {ms[name]:.3f} | {added} |")
-    collector_name = f"Collector, {FRAMES_PER_BATCH} frames per batch"
-    own = ms[collector_name] - ms[ENV] - ms[POLICY]
-    print(f"| the Collector's own work (Collector - env - policy) | {own:.3f} | |")
+    own = ms[COLLECTOR] - ms[ENV] - ms[POLICY]
+    print(f"| the Collector's own work (Collector - env - policy), approximate | {own:.3f} | |")
 
 
 if __name__ == "__main__":

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import random
 import statistics
 import time
 from collections.abc import Callable
@@ -27,7 +26,7 @@ import torch
 from torchrl.data import TensorDictReplayBuffer
 
 from walker_rl.agent import TD3Agent
-from walker_rl.bench.measure import BenchSettings, pipeline_update
+from walker_rl.bench.measure import BenchSettings, pipeline_update, round_orders
 from walker_rl.bench.variants import (
     use_torchrl_actor_loss,
     use_torchrl_soft_update,
@@ -95,10 +94,7 @@ def main() -> None:
     for updates in variants.values():
         updates(20)
     rates: dict[str, list[float]] = {name: [] for name in NAMES}
-    order = random.Random(0)
-    for _ in range(args.repeats):
-        names = list(NAMES)
-        order.shuffle(names)
+    for names in round_orders(NAMES, args.repeats, keep_first=False):
         for name in names:
             start = time.perf_counter()
             variants[name](args.updates)

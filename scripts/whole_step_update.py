@@ -6,22 +6,25 @@
 run through the autograd engine and Adam runs eagerly after them. Here each step (critic
 step; actor step with the soft target update) is instead one ``fullgraph`` inductor graph:
 ``torch.func.grad_and_value`` of the loss, then ``torch.optim``'s functional Adam on the
-optimiser's own state (foreach and capturable: dynamo does not trace the fused kernel, and
-the learning rate becomes a tensor so that a schedule would not recompile), then
-``torch._foreach_lerp_`` onto the targets. Two such variants, beside ``TD3Agent``'s compiled
-update and the eager plain-PyTorch reference:
+optimiser's own state (foreach and capturable: dynamo refuses to trace the fused kernel,
+and a float learning rate would be baked into the graph, so it becomes a 0-dim tensor),
+then ``torch._foreach_lerp_`` onto the targets. Two such variants, beside ``TD3Agent``'s
+compiled update and the eager plain-PyTorch reference:
 
 - through TorchRL's losses (``FirstCriticTD3Loss``, vmapped critics, the TensorDict
-  parameters swapped for the gradient's inputs), sampled from the replay buffer as the
-  pipeline does;
-- the same maths on plain tensors (``PlainTD3``'s networks through ``functional_call``),
-  rows indexed from a flat store as the plain reference does.
+  parameters swapped for the gradient's inputs), on batches from the replay buffer as the
+  pipeline samples them; there is no joint forward + backward graph here, so
+  ``walker_rl.compiling``'s backward pass does not apply;
+- the same maths on plain tensors (``PlainTD3``'s networks through ``functional_call``), on
+  rows indexed from a flat store as the plain reference gets them.
 
 Each variant runs in its own process (``walker_rl.bench.variants``). Before timing, each
-whole-step variant makes two steps on one batch with zero target-policy noise (inductor
-draws that noise from its own generator) and checks that its parameters match the eager
-update's from the same start to float tolerance; it exits otherwise. Not used by the
-pipeline: see docs/benchmarks.md for what it measured.
+whole-step variant is checked on a separate copy: four steps (two with the actor) on
+batches with terminal rows, with the target-policy noise drawn from the same generator as
+the eager update's, must give the eager update's losses and its changes of parameters,
+target parameters and Adam moments, to a relative ``CHECK_TOLERANCE``. A child prints the
+worst errors, e.g. ``python scripts/whole_step_update.py --variant whole-step --updates 10
+--repeats 1``. Not used by the pipeline: see docs/benchmarks.md for what it measured.
 """
 
 from __future__ import annotations
@@ -29,19 +32,19 @@ from __future__ import annotations
 import copy
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from functools import partial
 
 import torch
 from tensordict import TensorDictBase
-from torch import nn
+from torch import Tensor, nn
 from torch.func import functional_call, grad_and_value
 from torch.optim.adam import adam
 from torchrl.data import TensorDictReplayBuffer
 
 from walker_rl.agent import TD3Agent
-from walker_rl.bench.measure import BenchSettings, bench_agent, calls_per_second, plain_update
+from walker_rl.bench.measure import BenchSettings, bench_agent, plain_rows, plain_td3
 from walker_rl.bench.plain_td3 import PlainTD3
-from walker_rl.bench.variants import no_recompiles, update_rate, variant_main
-from walker_rl.knobs import set_target_noise
+from walker_rl.bench.variants import plain_update_rate, update_rate, variant_main
 
 VARIANTS = {  # ratios are against the first
     "plain PyTorch, eager (reference)": "plain",
@@ -50,11 +53,14 @@ VARIANTS = {  # ratios are against the first
     "one graph per step, plain tensors": "plain-whole-step",
 }
 HEADER = "update, batch 100, {threads} thread"
-TOLERANCE = 1e-4  # largest parameter difference from the eager update after two steps
 
 
 def graph_ready(optimizer: torch.optim.Adam) -> None:
-    """Adam's state made now rather than at its first step, and each lr made a 0-dim tensor."""
+    """Adam's state made now rather than at its first step, and each lr made a 0-dim tensor.
+
+    Replaces any state the optimiser had; afterwards only ``adam_step`` may step it (its
+    ``step()`` would run capturable Adam eagerly, which the CPU refuses).
+    """
     for group in optimizer.param_groups:
         group["lr"] = torch.tensor(float(group["lr"]))
         group.update(foreach=True, fused=None, capturable=True)
@@ -70,6 +76,9 @@ def adam_step(optimizer: torch.optim.Adam, grads: list[torch.Tensor]) -> None:
     """``optimizer``'s update with ``grads`` for its one group's parameters, traceable."""
     (group,) = optimizer.param_groups
     params = group["params"]
+    for p, g in zip(params, grads, strict=True):  # the order is the optimiser's
+        if p.shape != g.shape:
+            raise ValueError(f"gradient of shape {tuple(g.shape)} for a parameter {tuple(p.shape)}")
     states = [optimizer.state[p] for p in params]
     with torch.no_grad():
         adam(
@@ -107,7 +116,8 @@ def shadowed(module: nn.Module, name: str, value: object) -> Iterator[None]:
         del module.__dict__[name]
 
 
-def compiled_step(step: Callable) -> Callable:
+def compiled_step(step: Callable[..., object]) -> Callable[..., object]:
+    """``step`` as one inductor graph (``fullgraph``: a graph break is an error, not a split)."""
     return torch.compile(step, backend="inductor", fullgraph=True)
 
 
@@ -121,30 +131,31 @@ class WholeStepAgentUpdate:
         self.critic_step = compiled_step(self._critic_step)
         self.actor_step = compiled_step(self._actor_step)
 
-    def _critic_loss(self, params: TensorDictBase, batch: TensorDictBase):
+    def _critic_loss(self, params: TensorDictBase, batch: TensorDictBase) -> tuple[Tensor, Tensor]:
         with shadowed(self.agent.loss, "qvalue_network_params", params):
             value, info = self.agent.loss.value_loss(batch)
         return value, info["pred_value"]
 
-    def _actor_loss(self, params: TensorDictBase, batch: TensorDictBase):
+    def _actor_loss(self, params: TensorDictBase, batch: TensorDictBase) -> Tensor:
         with shadowed(self.agent.loss, "actor_network_params", params):
             value, _ = self.agent.loss.actor_loss(batch)
         return value
 
-    def _critic_step(self, batch: TensorDictBase):
+    def _critic_step(self, batch: TensorDictBase) -> tuple[Tensor, Tensor]:
         params = self.agent.loss.qvalue_network_params.data
         grads, (value, predicted) = grad_and_value(self._critic_loss, has_aux=True)(params, batch)
         adam_step(self.agent.critic_optimizer, list(grads.values(True, True)))
         return value.detach(), predicted.mean()
 
-    def _actor_step(self, batch: TensorDictBase):
+    def _actor_step(self, batch: TensorDictBase) -> Tensor:
         params = self.agent.loss.actor_network_params.data
         grads, value = grad_and_value(self._actor_loss)(params, batch)
         adam_step(self.agent.actor_optimizer, list(grads.values(True, True)))
         self.agent.target_updater.step()
         return value.detach()
 
-    def __call__(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
+    def __call__(self, batch: TensorDictBase) -> dict[str, Tensor]:
+        """One step, as ``TD3Agent.update``: the critics every call, the rest every 2nd."""
         loss_qvalue, q_mean = self.critic_step(batch)
         self.agent.num_updates += 1
         metrics = {"loss_qvalue": loss_qvalue, "q_mean": q_mean}
@@ -163,18 +174,21 @@ class WholeStepPlainUpdate:
         self.critic_step = compiled_step(self._critic_step)
         self.actor_step = compiled_step(self._actor_step)
 
-    def _critic_loss(self, params: list[dict], current: torch.Tensor, target: torch.Tensor):
+    def _critic_loss(
+        self, params: list[dict[str, Tensor]], current: Tensor, target: Tensor
+    ) -> Tensor:
         critics = self.td3.critics
         return sum(
             ((functional_call(critic, p, (current,)) - target) ** 2).mean()
             for critic, p in zip(critics, params, strict=True)
         )
 
-    def _actor_loss(self, params: dict, observation: torch.Tensor):
+    def _actor_loss(self, params: dict[str, Tensor], observation: Tensor) -> Tensor:
         action = functional_call(self.td3.actor, params, (observation,))
         return -self.td3.critics[0](torch.cat([observation, action], dim=-1)).mean()
 
-    def _critic_step(self, observation, action, reward, next_observation, terminated):
+    def _critic_step(self, *rows: Tensor) -> Tensor:
+        observation, action, reward, next_observation, terminated = rows
         td3 = self.td3
         with torch.no_grad():
             noise = (torch.randn_like(action) * td3.policy_noise).clamp(
@@ -190,7 +204,7 @@ class WholeStepPlainUpdate:
         adam_step(td3.critic_optimizer, [g for critic in grads for g in critic.values()])
         return value.detach()
 
-    def _actor_step(self, observation):
+    def _actor_step(self, observation: Tensor) -> Tensor:
         td3 = self.td3
         params = {k: v.detach() for k, v in td3.actor.named_parameters()}
         grads, value = grad_and_value(self._actor_loss)(params, observation)
@@ -201,76 +215,158 @@ class WholeStepPlainUpdate:
                 torch._foreach_lerp_(list(target.parameters()), list(online.parameters()), td3.tau)
         return value.detach()
 
-    def __call__(self, observation, action, reward, next_observation, terminated) -> torch.Tensor:
-        loss = self.critic_step(observation, action, reward, next_observation, terminated)
+    def __call__(self, *rows: Tensor) -> Tensor:
+        """One step on ``PlainTD3.update``'s arguments; returns the critic loss."""
+        loss = self.critic_step(*rows)
         self.td3.num_updates += 1
         if self.td3.num_updates % self.td3.policy_delay == 0:
-            self.actor_step(observation)
+            self.actor_step(rows[0])
         return loss
 
 
-def check_close(what: str, got: dict[str, torch.Tensor], want: dict[str, torch.Tensor]) -> None:
-    worst = max((got[name] - want[name]).abs().max().item() for name in want)
-    if worst > TOLERANCE:
-        raise SystemExit(f"{what}: parameters differ from the eager update's by {worst:.2e}")
+CHECK_STEPS = 4  # two critic-only steps and two critic + actor steps
+# worst relative error allowed in what the steps changed: rounding gives up to about 1e-3
+# (Adam's first steps magnify it where a gradient is near 0), a wrong step about 1
+CHECK_TOLERANCE = 1e-2
 
 
-def check_agent_update(agent: TD3Agent, buffer: TensorDictReplayBuffer) -> None:
-    """Two whole steps vs two eager ``TD3Agent`` updates from the same start, no target noise."""
-    reference = bench_agent(BenchSettings())
-    reference.loss.load_state_dict(agent.loss.state_dict())
-    batch = buffer.sample(agent.batch_size)
-    for each in (agent, reference):
-        set_target_noise(each.loss, 0.0)
-    for _ in range(2):
-        agent.update(batch)
-        reference.update(batch)
-    check_close("whole-step", agent.loss.state_dict(), reference.loss.state_dict())
-    set_target_noise(agent.loss, agent.hp.sigma_t)
+def terminating(rows: int, generator: torch.Generator) -> torch.Tensor:
+    """A terminated flag per row, about one in five set, shaped ``[rows, 1]``."""
+    return torch.rand(rows, 1, generator=generator) < 0.2
 
 
-def check_plain_update(whole: WholeStepPlainUpdate, rows: list[torch.Tensor]) -> None:
-    """Two whole steps vs two ``PlainTD3.update`` calls from the same start, no target noise."""
-    reference = copy.deepcopy(whole.td3)
-    lr = float(whole.td3.actor_optimizer.param_groups[0]["lr"])
-    reference.actor_optimizer = torch.optim.Adam(reference.actor.parameters(), lr, fused=True)
-    reference.critic_optimizer = torch.optim.Adam(reference.critics.parameters(), lr, fused=True)
-    noise, whole.td3.policy_noise = whole.td3.policy_noise, 0.0
-    reference.policy_noise = 0.0
-    for _ in range(2):
-        whole(*rows)
-        reference.update(*rows)
-    got = {**whole.td3.actor.state_dict(), **whole.td3.critics.state_dict()}
-    want = {**reference.actor.state_dict(), **reference.critics.state_dict()}
-    check_close("plain-whole-step", got, want)
-    whole.td3.policy_noise = noise
+def state_of(parameters: dict[str, torch.Tensor], *optimizers: torch.optim.Adam) -> dict:
+    """``parameters`` and each optimiser's first moments, cloned, by name."""
+    state = {name: value.detach().clone() for name, value in parameters.items()}
+    for number, optimizer in enumerate(optimizers):
+        for index, p in enumerate(optimizer.param_groups[0]["params"]):
+            moment = optimizer.state[p]["exp_avg"] if p in optimizer.state else torch.zeros_like(p)
+            state[f"adam{number}.exp_avg.{index}"] = moment.clone()
+    return state
+
+
+def change_error(start: dict, got: dict, want: dict) -> float:
+    """Worst, over tensors, of ``|got - want| / |want - start|``: how far the changes differ.
+
+    Relative to the change rather than to the value, so that it also catches a wrong target
+    update (targets move by tau times the online change) and a wrong gradient scale (Adam's
+    first steps move parameters by about lr times the gradient's sign, but its first moment
+    by the gradient itself).
+    """
+    worst = 0.0
+    for name, value in want.items():
+        change, miss = (value - start[name]).norm(), (got[name] - value).norm()
+        if change > 0:
+            worst = max(worst, (miss / change).item())
+        elif miss > 0:  # unchanged on the eager side (a constant buffer), changed here
+            return float("inf")
+    return worst
+
+
+def compare_steps(what: str, steps: list[tuple[Callable, Callable]], states: Callable) -> None:
+    """Runs each ``(whole, eager)`` pair of steps with the same random draws, then compares.
+
+    ``states()`` returns the whole-step side's state and the eager side's (``state_of``).
+    Prints the worst relative errors; exits if the losses or the changes differ by more
+    than ``CHECK_TOLERANCE``.
+    """
+    start, _ = states()
+    loss_error = 0.0
+    # inductor draws its own random numbers unless told to use eager's generator
+    with torch._inductor.config.patch(fallback_random=True):
+        for step, (whole, eager) in enumerate(steps):
+            torch.manual_seed(step)
+            got = whole()
+            torch.manual_seed(step)
+            want = eager()
+            loss_error = max(loss_error, ((got - want).abs() / want.abs()).item())
+    got, want = states()
+    worst = change_error(start, got, want)
+    print(
+        f"{what}: {len(steps)} steps, worst relative error: losses {loss_error:.1e}, "
+        f"changes of parameters, targets and Adam moments {worst:.1e}"
+    )
+    if max(loss_error, worst) > CHECK_TOLERANCE:
+        raise SystemExit(f"{what}: differs from the eager update beyond {CHECK_TOLERANCE}")
+
+
+def critic_loss(update: Callable[[TensorDictBase], dict], batch: TensorDictBase) -> torch.Tensor:
+    return update(batch)["loss_qvalue"]
+
+
+def check_agent_update(buffer: TensorDictReplayBuffer) -> None:
+    """``WholeStepAgentUpdate`` against eager ``TD3Agent`` updates, from the same start.
+
+    On a new pair of agents: the compiled graphs of the one that is timed are its own.
+    """
+    settings = BenchSettings()
+    torch.manual_seed(0)
+    eager = bench_agent(settings)
+    checked = bench_agent(settings, compile_backend="inductor")
+    checked.loss.load_state_dict(eager.loss.state_dict())
+    whole = WholeStepAgentUpdate(checked)
+    generator = torch.Generator().manual_seed(1)
+    batches = []
+    for _ in range(CHECK_STEPS):
+        batch = buffer.sample(settings.batch_size).clone()
+        ends = terminating(settings.batch_size, generator)
+        batch.set(("next", "terminated"), ends)
+        batch.set(("next", "done"), ends)
+        batches.append(batch)
+
+    def states() -> tuple[dict, dict]:
+        return tuple(
+            state_of(agent.loss.state_dict(), *agent.optimizers) for agent in (checked, eager)
+        )
+
+    steps = [
+        (partial(critic_loss, whole, b), partial(critic_loss, eager.update, b)) for b in batches
+    ]
+    compare_steps("whole-step", steps, states)
+
+
+def check_plain_update() -> None:
+    """``WholeStepPlainUpdate`` against ``PlainTD3.update``, from the same start."""
+    torch.manual_seed(0)
+    eager = plain_td3(BenchSettings())
+    whole = WholeStepPlainUpdate(copy.deepcopy(eager))
+    generator = torch.Generator().manual_seed(1)
+    batches = []
+    for _ in range(CHECK_STEPS):
+        rows = plain_rows(100, generator)
+        rows[-1] = terminating(100, generator).float()
+        batches.append(rows)
+
+    def parameters(td3: PlainTD3) -> dict[str, torch.Tensor]:
+        networks = ("actor", "critics", "actor_target", "critics_target")
+        return {f"{n}.{k}": v for n in networks for k, v in getattr(td3, n).state_dict().items()}
+
+    def states() -> tuple[dict, dict]:
+        return tuple(
+            state_of(parameters(td3), td3.actor_optimizer, td3.critic_optimizer)
+            for td3 in (whole.td3, eager)
+        )
+
+    steps = [(partial(whole, *rows), partial(eager.update, *rows)) for rows in batches]
+    compare_steps("plain-whole-step", steps, states)
 
 
 def use_whole_steps(agent: TD3Agent, buffer: TensorDictReplayBuffer) -> None:
+    """A ``prepare`` for ``update_rate``: checks the whole steps, then gives them to ``agent``."""
+    check_agent_update(buffer)
     agent.update = WholeStepAgentUpdate(agent)
-    check_agent_update(agent, buffer)
-
-
-def plain_whole_steps(td3: PlainTD3) -> Callable[..., torch.Tensor]:
-    whole = WholeStepPlainUpdate(td3)
-    generator = torch.Generator().manual_seed(1)
-    rows = [torch.randn(100, n, generator=generator) for n in (24, 4, 1, 24)]
-    check_plain_update(whole, [*rows, torch.zeros(100, 1)])
-    return whole
 
 
 def time_variant(variant: str, updates: int, repeats: int) -> float:
-    settings = BenchSettings()
+    """Median updates/s of one variant of ``VARIANTS`` (the whole steps checked first)."""
     if variant == "compiled":
         return update_rate(updates, repeats)
     if variant == "whole-step":
         return update_rate(updates, repeats, prepare=use_whole_steps)
-    step = plain_whole_steps if variant == "plain-whole-step" else None
-    update = plain_update(settings, settings.batch_size, step)
-    for _ in range(20):
-        update()
-    with no_recompiles(variant):
-        return calls_per_second(update, updates, repeats, warmup=0)
+    if variant == "plain-whole-step":
+        check_plain_update()
+        return plain_update_rate(updates, repeats, WholeStepPlainUpdate)
+    return plain_update_rate(updates, repeats)
 
 
 if __name__ == "__main__":

@@ -6,10 +6,11 @@ not timed. Network sizes, batch size and settings come from ``BenchSettings``.
 
 from __future__ import annotations
 
+import random
 import statistics
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -75,6 +76,21 @@ def calls_per_second(call: Callable[[], object], calls: int, repeats: int, warmu
     return median_of(repeats, run)
 
 
+def round_orders(names: Sequence[str], rounds: int, keep_first: bool = True) -> Iterator[list[str]]:
+    """The order of ``names`` in each of ``rounds`` rounds of a side-by-side timing.
+
+    Each round gets a new random order (seeded, so a rerun repeats them), the first round
+    the given order if ``keep_first``: neither the machine's drifts nor a place in the round
+    then favour one variant.
+    """
+    shuffler = random.Random(0)
+    for round_number in range(rounds):
+        order = list(names)
+        if round_number > 0 or not keep_first:
+            shuffler.shuffle(order)
+        yield order
+
+
 def rate(count: int, seconds: float) -> float:
     return count / seconds if seconds > 0 else float("inf")
 
@@ -112,19 +128,26 @@ def bench_agent(
     )
 
 
+def bench_collector(
+    env: EnvBase, agent: TD3Agent, frames_per_batch: int, total_frames: int
+) -> Collector:
+    """TorchRL's ``Collector`` with ``agent``'s noisy actor, as ``train.py`` builds it."""
+    return Collector(
+        env,
+        agent.exploration_policy,
+        frames_per_batch=frames_per_batch,
+        total_frames=total_frames,
+        auto_register_policy_transforms=False,
+    )
+
+
 def collector_frames_per_second(s: BenchSettings, frames_per_batch: int = 1) -> float:
     """The pipeline's collection alone: TorchRL ``Collector`` with the noisy actor."""
     env = make_env("normal", seed=0)
     agent = bench_agent(s, env)
 
     def run() -> float:
-        collector = Collector(
-            env,
-            agent.exploration_policy,
-            frames_per_batch=frames_per_batch,
-            total_frames=s.collector_frames,
-            auto_register_policy_transforms=False,
-        )
+        collector = bench_collector(env, agent, frames_per_batch, s.collector_frames)
         start = time.perf_counter()
         frames = sum(batch.numel() for batch in collector)
         seconds = time.perf_counter() - start
@@ -210,7 +233,8 @@ def plain_td3(s: BenchSettings) -> PlainTD3:
     )
 
 
-def _plain_batch(batch_size: int, generator: torch.Generator) -> list[torch.Tensor]:
+def plain_rows(batch_size: int, generator: torch.Generator) -> list[torch.Tensor]:
+    """``random_transitions`` as ``PlainTD3.update``'s five arguments (terminated as floats)."""
     data = random_transitions(batch_size, generator)
     return [
         data["observation"],
@@ -232,7 +256,7 @@ def plain_update(
     """
     td3 = plain_td3(s)
     step = td3.update if make_step is None else make_step(td3)
-    store = _plain_batch(20_000, torch.Generator().manual_seed(0))
+    store = plain_rows(20_000, torch.Generator().manual_seed(0))
 
     def update() -> object:
         index = torch.randint(0, 20_000, (batch_size,))
@@ -249,7 +273,7 @@ def plain_update_steps_per_second(s: BenchSettings, batch_size: int) -> float:
 def flops_per_update(s: BenchSettings, batch_size: int) -> float:
     """FLOPs of one TD3 update (mean over a critic-only and a critic+actor step)."""
     td3 = plain_td3(s)
-    batch = _plain_batch(batch_size, torch.Generator().manual_seed(0))
+    batch = plain_rows(batch_size, torch.Generator().manual_seed(0))
     counter = FlopCounterMode(display=False)
     with counter:
         td3.update(*batch)

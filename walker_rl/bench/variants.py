@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import random
 import statistics
 import subprocess
 import sys
@@ -22,7 +21,14 @@ from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.objectives import SoftUpdate, TD3Loss
 
 from walker_rl.agent import TD3Agent
-from walker_rl.bench.measure import BenchSettings, calls_per_second, pipeline_update
+from walker_rl.bench.measure import (
+    BenchSettings,
+    calls_per_second,
+    pipeline_update,
+    plain_update,
+    round_orders,
+)
+from walker_rl.bench.plain_td3 import PlainTD3
 from walker_rl.compiling import compile_loss
 from walker_rl.target_update import make_soft_update
 
@@ -50,11 +56,7 @@ def rates_in_own_processes(
     in the round favour one variant.
     """
     rates: dict[str, list[float]] = {name: [] for name in variants}
-    order = random.Random(0)
-    for round_number in range(args.rounds):
-        names = list(variants)
-        if round_number > 0:
-            order.shuffle(names)
+    for names in round_orders(list(variants), args.rounds):
         for name in names:
             variant = variants[name]
             command = [sys.executable, script, "--variant", variant]
@@ -120,6 +122,24 @@ def update_rate(
     for _ in range(20):
         update()
     with no_recompiles(f"the {backend} update"):
+        return calls_per_second(update, updates, repeats, warmup=0)
+
+
+def plain_update_rate(
+    updates: int,
+    repeats: int,
+    make_step: Callable[[PlainTD3], Callable[..., object]] | None = None,
+) -> float:
+    """Median updates/s of the plain-PyTorch reference (``measure.plain_update``), batch 100.
+
+    ``make_step`` as for ``plain_update``; after a warm-up of 20 updates, a recompile while
+    timing raises.
+    """
+    settings = BenchSettings()
+    update = plain_update(settings, settings.batch_size, make_step)
+    for _ in range(20):
+        update()
+    with no_recompiles("the plain update"):
         return calls_per_second(update, updates, repeats, warmup=0)
 
 
