@@ -119,10 +119,7 @@ def update_rate(
     update = pipeline_update(
         settings, settings.batch_size, compile_backend=backend, prepare=prepare
     )
-    for _ in range(20):
-        update()
-    with no_recompiles(f"the {backend} update"):
-        return calls_per_second(update, updates, repeats, warmup=0)
+    return rate_after_warm_up(update, updates, repeats, f"the {backend} update")
 
 
 def plain_update_rate(
@@ -137,9 +134,17 @@ def plain_update_rate(
     """
     settings = BenchSettings()
     update = plain_update(settings, settings.batch_size, make_step)
+    return rate_after_warm_up(update, updates, repeats, "the plain update")
+
+
+def rate_after_warm_up(
+    update: Callable[[], object], updates: int, repeats: int, what: str
+) -> float:
+    """``calls_per_second`` of ``update`` after 20 untimed calls; raises if ``what`` recompiles
+    while it is timed."""
     for _ in range(20):
         update()
-    with no_recompiles("the plain update"):
+    with no_recompiles(what):
         return calls_per_second(update, updates, repeats, warmup=0)
 
 
