@@ -60,9 +60,19 @@ class TD3Agent:
         self.device = torch.device(device)
         action_size = action_spec.shape[-1]
         self.actor: TensorDictModule = make_actor(
-            observation_size, action_size, hp.hidden_sizes, device=self.device
+            observation_size,
+            action_size,
+            hp.hidden_sizes,
+            device=self.device,
+            layer_norm=hp.actor_layer_norm,
         )
-        critic = make_critic(observation_size, action_size, hp.hidden_sizes, device=self.device)
+        critic = make_critic(
+            observation_size,
+            action_size,
+            hp.hidden_sizes,
+            device=self.device,
+            layer_norm=hp.critic_layer_norm,
+        )
         self.loss = FirstCriticTD3Loss(
             actor_network=self.actor,
             qvalue_network=critic,
@@ -70,7 +80,7 @@ class TD3Agent:
             num_qvalue_nets=2,
             policy_noise=hp.sigma_t,
             noise_clip=hp.noise_clip,
-            loss_function="l2",
+            loss_function={"l2": "l2", "huber": "smooth_l1"}[hp.critic_loss],
             delay_actor=True,
             delay_qvalue=True,
             # eagerly a loop over the two critics runs as fast as vmap (docs/benchmarks.md),

@@ -16,7 +16,9 @@ from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
 TERRAINS = ("normal", "hardcore")
-SAMPLERS = ("uniform", "fade")
+SAMPLERS = ("uniform", "fade", "lap", "fade_lap")
+PRIORITISED_SAMPLERS = ("lap", "fade_lap")
+CRITIC_LOSSES = ("l2", "huber")
 SCHEDULE_KINDS = ("constant", "linear", "cosine")
 SCHEDULED_PARAMS = ("lr", "tau", "sigma_a", "sigma_t", "min_reward", "batch_size")
 LOGGERS = ("csv", "none", "wandb", "tensorboard")
@@ -86,6 +88,13 @@ class AgentConfig:
     # Before each of the first N episodes the actor is redrawn with Xavier weights and zero
     # biases (paper section 1.5 uses 5), so the buffer starts with varied behaviour.
     random_init_episodes: int = 0
+    # LayerNorm after every hidden Linear of the critics / of the actor (before the ReLU):
+    # bounded features keep the actor from driving Q far off the data
+    critic_layer_norm: bool = False
+    actor_layer_norm: bool = False
+    # l2 (TD3's squared TD error) | huber (quadratic below 1, linear above: the loss that
+    # LAP replay is paired with, so that prioritising by max(|delta|, 1) stays unbiased)
+    critic_loss: str = "l2"
 
     def __post_init__(self) -> None:
         if not self.hidden_sizes or any(h <= 0 for h in self.hidden_sizes):
@@ -104,18 +113,31 @@ class AgentConfig:
         _positive("agent.updates_per_frame", self.updates_per_frame)
         _at_least("agent.learning_starts", self.learning_starts, 0)
         _at_least("agent.random_init_episodes", self.random_init_episodes, 0)
+        _one_of("agent.critic_loss", self.critic_loss, CRITIC_LOSSES)
 
 
 @dataclass
 class ReplayConfig:
-    sampler: str = "uniform"  # uniform (TorchRL RandomSampler) | fade (walker_rl FadeSampler)
+    # uniform (TorchRL RandomSampler) | fade (walker_rl FadeSampler) | lap (prioritised by TD
+    # error, LAP form) | fade_lap (fade weight x LAP priority); both LAP options are
+    # walker_rl.replay.FadePrioritizedSampler
+    sampler: str = "uniform"
     capacity: int = 1_000_000  # transitions kept; the oldest are overwritten
-    fade: float = 7.0  # FadeSampler strength: weight of age rank i is tanh(fade (i/N)^2)
+    fade: float = 7.0  # fade strength: weight of age rank i is tanh(fade (i/N)^2)
+    # lap / fade_lap: an item's priority is max(|TD error|, priority_floor) ** priority_alpha
+    # (LAP: floor 1, alpha 0.4; new and overwritten items get the largest priority seen)
+    priority_alpha: float = 0.4
+    priority_floor: float = 1.0
+    # importance-sampling exponent; 0 (LAP) leaves every loss weight at 1
+    priority_beta: float = 0.0
 
     def __post_init__(self) -> None:
         _one_of("replay.sampler", self.sampler, SAMPLERS)
         _at_least("replay.capacity", self.capacity, 1)
         _positive("replay.fade", self.fade)
+        _at_least("replay.priority_alpha", self.priority_alpha, 0.0)
+        _positive("replay.priority_floor", self.priority_floor)
+        _at_least("replay.priority_beta", self.priority_beta, 0.0)
 
 
 @dataclass
@@ -185,10 +207,11 @@ class CheckpointConfig:
     # Also dump the replay buffer (checkpoints/buffer/) at the end of the run or on an
     # interrupt, so that a resumed run continues with it; see the README for its cost.
     save_buffer: bool = False
-    # Noise-free episodes that score the actor at each new best 10-episode training average;
-    # best.pt then keeps the best-scoring actor (scores in evaluations.csv). 0: best.pt is the
-    # state at the best training average, which can hold an actor its last updates broke.
-    best_eval_episodes: int = 0
+    # Policy checkpoints: at each new best 10-episode training average the actor plays up to
+    # this many noise-free episodes; its score is the worst of them (scoring stops once one
+    # cannot beat best.pt) and best.pt keeps the best-scoring actor (evaluations.csv). 0: best.pt
+    # is the state at the best training average, which can hold an actor its last updates broke.
+    best_eval_episodes: int = 5
 
     def __post_init__(self) -> None:
         _at_least("checkpoint.every_episodes", self.every_episodes, 1)

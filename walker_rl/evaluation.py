@@ -59,6 +59,7 @@ def actor_from_checkpoint(
             state["action_size"],
             state["config"]["agent"]["hidden_sizes"],
             device=device,
+            layer_norm=state["config"]["agent"].get("actor_layer_norm", False),
         )
         prefix = "actor_network_params."  # TD3Loss holds the online actor's weights
         weights = {
@@ -88,10 +89,12 @@ def run_episodes(
     terrain: str,
     seeds: Sequence[int],
     record: int = 0,
+    stop_at_or_below: float | None = None,
 ) -> tuple[list[EpisodeResult], list[list[np.ndarray]]]:
     """One episode per seed, acting without noise; RGB frames of the first ``record`` ones.
 
-    Episode ``i`` starts from gymnasium's ``reset(seed=seeds[i])``.
+    Episode ``i`` starts from gymnasium's ``reset(seed=seeds[i])``. With
+    ``stop_at_or_below``, no further episode is played once one returns that or less.
     """
     results: list[EpisodeResult] = []
     videos: list[list[np.ndarray]] = []
@@ -124,6 +127,8 @@ def run_episodes(
             # the rollout's callback skips the final step; the env still shows it
             frames.append(render_frame(env))
             videos.append(frames)
+        if stop_at_or_below is not None and results[-1].episode_return <= stop_at_or_below:
+            break
     plain.close()
     if rendering is not None:
         rendering.close()

@@ -334,8 +334,6 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
                     metrics.log_episode(row, episode_frames)
                     schedule.on_episode_end(n, episode.clipped_return)
                     summary.trigger_episode = schedule.trigger.fired_at
-                    if n < cfg.agent.random_init_episodes:
-                        xavier_reinit_(agent.actor)
 
                     summary.record_progress(frames, agent.num_updates, wall_time)
                     if summary.best_avg10 is None or avg10 > summary.best_avg10:
@@ -349,6 +347,9 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
                         summary.first_episode_avg10_300 = n
                         summary.frames_to_avg10_300 = episode_frames
                         summary.seconds_to_avg10_300 = wall_time
+                    # after best.pt's choice, so best.pt never holds a freshly drawn actor
+                    if n < cfg.agent.random_init_episodes:
+                        xavier_reinit_(agent.actor)
                     if n % cfg.checkpoint.every_episodes == 0:
                         save_checkpoint(checkpoints / "last.pt", checkpoint_state())
                     write_summary(run_dir / "summary.json", summary)
