@@ -122,11 +122,19 @@ class TD3Agent:
         return self.actor_optimizer, self.critic_optimizer
 
     def update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
-        """One gradient step on ``batch``; returns detached loss tensors (no host sync)."""
+        """One gradient step on ``batch``; returns detached loss tensors (no host sync).
+
+        Like TorchRL's ``TD3Loss.forward``, it writes each row's priority into ``batch``
+        under ``"td_error"``: ``|delta|`` of the critic that misses the target most, for a
+        prioritised buffer's ``update_priority(batch["index"], batch["td_error"])``.
+        """
         rows = batch.shape[0]
+        sampled = batch
         if self._pad_step is not None and rows != self.hp.batch_size:
             batch = pad_batch(batch, -(-rows // self._pad_step) * self._pad_step)
         loss_qvalue, info = self._value_loss(batch)
+        squared_errors = info["td_error"].detach()[..., :rows]  # [critics, rows]
+        sampled.set("td_error", squared_errors.max(0).values.sqrt())
         self.critic_optimizer.zero_grad(set_to_none=True)
         loss_qvalue.backward()
         self.critic_optimizer.step()

@@ -128,8 +128,6 @@ class ReplayConfig:
     # (LAP: floor 1, alpha 0.4; new and overwritten items get the largest priority seen)
     priority_alpha: float = 0.4
     priority_floor: float = 1.0
-    # importance-sampling exponent; 0 (LAP) leaves every loss weight at 1
-    priority_beta: float = 0.0
 
     def __post_init__(self) -> None:
         _one_of("replay.sampler", self.sampler, SAMPLERS)
@@ -137,7 +135,6 @@ class ReplayConfig:
         _positive("replay.fade", self.fade)
         _at_least("replay.priority_alpha", self.priority_alpha, 0.0)
         _positive("replay.priority_floor", self.priority_floor)
-        _at_least("replay.priority_beta", self.priority_beta, 0.0)
 
 
 @dataclass

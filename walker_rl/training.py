@@ -40,7 +40,7 @@ from walker_rl.envs import (
 from walker_rl.knobs import make_knobs, read_knobs
 from walker_rl.loggers import make_logger
 from walker_rl.networks import xavier_reinit_
-from walker_rl.replay import make_replay_buffer
+from walker_rl.replay import is_prioritized, make_replay_buffer
 from walker_rl.run_log import (
     SOLVED_RETURN,
     CsvLog,
@@ -212,7 +212,15 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
         compile_backend=cfg.compile_backend,
         compile_batch_step=cfg.compile_batch_step,
     )
-    buffer = make_replay_buffer(cfg.replay.capacity, cfg.replay.sampler, cfg.replay.fade, device)
+    buffer = make_replay_buffer(
+        cfg.replay.capacity,
+        cfg.replay.sampler,
+        cfg.replay.fade,
+        device,
+        priority_alpha=cfg.replay.priority_alpha,
+        priority_floor=cfg.replay.priority_floor,
+    )
+    prioritized = is_prioritized(buffer)
     knobs = make_knobs(agent, clip)
     schedule = build_schedule_hook(cfg.schedule, read_knobs(agent, clip), knobs)
     tracker = EpisodeTracker()
@@ -303,7 +311,10 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
                     update_credit += batch.numel() * cfg.agent.updates_per_frame
                     while update_credit >= 1.0 and not stop.now:
                         update_credit -= 1.0
-                        losses = agent.update(buffer.sample(agent.batch_size))
+                        sample = buffer.sample(agent.batch_size)
+                        losses = agent.update(sample)
+                        if prioritized:
+                            buffer.update_priority(sample["index"], sample["td_error"])
                         check_finite(losses, summary.episodes + 1, frames)
                         if agent.num_updates % cfg.logger.update_every == 0:
                             values = {k: float(v) for k, v in losses.items()}
