@@ -58,6 +58,20 @@ def test_eval_py_reports_a_bad_terrain_in_one_line(tmp_path):
     assert result.stderr == "error: env=moon: must be one of normal, hardcore\n"
 
 
+@pytest.mark.parametrize(
+    "arg,expected",
+    [
+        ("seed=-1", "error: seed=-1: must be an integer in 0..2147483647\n"),
+        ("seed=99999999999", "error: seed=99999999999: must be an integer in 0..2147483647\n"),
+        ("episodes=abc", "error: episodes=abc: must be an integer\n"),
+    ],
+)
+def test_eval_py_reports_a_bad_value_in_one_line(arg, expected, tmp_path):
+    result = run("eval.py", "checkpoint=missing.pt", arg, f"hydra.run.dir={tmp_path}")
+    assert result.returncode == 2
+    assert result.stderr == expected
+
+
 def test_good_command_lines_pass(tmp_path):
     assert command_line_error(["env=hardcore", "schedule=cosine", "replay=null"], CONF_DIR) is None
     assert command_line_error(["-m", "seed=0,1", "env=normal,hardcore"], CONF_DIR) is None

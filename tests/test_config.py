@@ -1,14 +1,32 @@
 """Every config group composes into a valid TrainConfig; bad values get one clear line."""
 
+import copy
+import dataclasses
+import functools
 import itertools
 import subprocess
 import sys
+import types
+import typing
+from pathlib import Path
+from typing import Any
 
 import pytest
 from conftest import ROOT
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from omegaconf import OmegaConf
 
+from walker_rl.cli import command_line_error
 from walker_rl.compose import CONF_DIR, compose_train_config
-from walker_rl.config import ConfigError
+from walker_rl.config import (
+    MAX_SEED,
+    SCHEDULED_PARAMS,
+    ConfigError,
+    EvalConfig,
+    TrainConfig,
+    load_config,
+    register_defaults,
+)
 
 
 def options(group: str) -> list[str]:
@@ -121,7 +139,15 @@ def test_bad_values_raise_a_config_error_naming_the_key(override, named):
 
 @pytest.mark.parametrize(
     "override,named",
-    [("agent.lr=-1", "agent.lr"), ("replay.fade=0", "replay.fade"), ("device=cuda", "device")],
+    [
+        ("agent.lr=-1", "agent.lr"),
+        ("replay.fade=0", "replay.fade"),
+        ("device=cuda", "device"),
+        ("seed=-1", "seed"),
+        ("seed=99999999999", "seed"),
+        ("agent.hidden_sizes=abc", "agent.hidden_sizes"),
+        ("wandb.tags=5", "wandb.tags"),
+    ],
 )
 def test_train_py_reports_bad_values_in_one_line_and_exits_nonzero(override, named, tmp_path):
     import torch
@@ -140,3 +166,197 @@ def test_train_py_reports_bad_values_in_one_line_and_exits_nonzero(override, nam
     assert lines == [lines[-1]] and lines[0].startswith(f"error: {named}=")
     assert "Traceback" not in result.stderr
     assert not (tmp_path / "run" / "episodes.csv").exists()
+
+
+# ---- every declared key: a wrong type and an out-of-range value get one line naming the key ----
+
+# Out-of-range values of every key with a range check, as typed on the command line.
+TRAIN_OUT_OF_RANGE = {
+    "seed": ["-1", "99999999999", str(MAX_SEED + 1)],
+    "device": ["tpu"],
+    "threads": ["0"],
+    "total_frames": ["0"],
+    "total_episodes": ["0"],
+    "frames_per_batch": ["0"],
+    "compile_backend": ["tvm"],
+    "compile_batch_step": ["0"],
+    "env.terrain": ["moon"],
+    "env.min_reward": ["5"],
+    "env.recipe.lr": ["0"],
+    "env.recipe.lr_end": ["-1"],
+    "env.recipe.tau": ["0"],
+    "env.recipe.tau_end": ["2"],
+    "env.recipe.sigma_a": ["-0.1"],
+    "env.recipe.sigma_a_end": ["-0.1"],
+    "env.recipe.sigma_t": ["-0.1"],
+    "env.recipe.sigma_t_end": ["-0.1"],
+    "env.recipe.batch_size": ["0"],
+    "env.recipe.batch_size_end": ["0"],
+    "env.recipe.batch_size_kind": ["exponential"],
+    "env.recipe.min_reward": ["1"],
+    "env.recipe.min_reward_end": ["1"],
+    "env.recipe.horizon": ["0"],
+    "env.recipe.stall_reward": ["nan"],
+    "env.recipe.buffer_size": ["0"],
+    "agent.hidden_sizes": ["[]", "[0]"],
+    "agent.lr": ["0", "inf"],
+    "agent.tau": ["0", "1.5"],
+    "agent.gamma": ["0", "1.5"],
+    "agent.sigma_a": ["-0.1"],
+    "agent.sigma_t": ["-0.1"],
+    "agent.noise_clip": ["-1"],
+    "agent.policy_delay": ["0"],
+    "agent.batch_size": ["0", "2000000"],
+    "agent.updates_per_frame": ["0"],
+    "agent.learning_starts": ["-1", "2000000"],
+    "agent.random_init_episodes": ["-1"],
+    "agent.critic_loss": ["l1"],
+    "replay.sampler": ["lifo"],
+    "replay.capacity": ["0"],
+    "replay.fade": ["0"],
+    "replay.priority_alpha": ["-1"],
+    "replay.priority_floor": ["0"],
+    "schedule.stall_reward": ["nan"],
+    "schedule.horizon": ["0"],
+    **{f"schedule.{p}.kind": ["exponential"] for p in SCHEDULED_PARAMS},
+    **{f"schedule.{p}.horizon_scale": ["0"] for p in SCHEDULED_PARAMS},
+    "schedule.lr.end": ["0"],
+    "schedule.tau.end": ["0"],
+    "schedule.sigma_a.end": ["-1"],
+    "schedule.sigma_t.end": ["-1"],
+    "schedule.min_reward.end": ["3"],
+    "schedule.batch_size.end": ["0", "2000000"],
+    "logger.backend": ["stdout"],
+    "logger.update_every": ["0"],
+    "wandb.mode": ["sometimes"],
+    "checkpoint.every_episodes": ["0"],
+    "checkpoint.best_eval_episodes": ["-1"],
+    "target_avg10": ["nan"],
+    "objective_episodes": ["0"],
+    "experiment": ["paper"],  # a config group: any name but its files is out of range
+    # groups of keys (config groups or nested dataclasses): only a wrong type applies
+    **{group: [] for group in ("env", "env.recipe", "agent", "replay", "schedule")},
+    **{group: [] for group in ("logger", "wandb", "checkpoint")},
+    **{f"schedule.{p}": [] for p in SCHEDULED_PARAMS},
+}
+# Keys that take any value of their type: only a wrong type applies.
+TRAIN_FREE = {
+    "compile",
+    "progress",
+    "agent.critic_layer_norm",
+    "agent.actor_layer_norm",
+    "schedule.name",
+    "wandb.project",
+    "wandb.entity",
+    "wandb.group",
+    "wandb.tags",
+    "checkpoint.save_buffer",
+    "resume",  # resume_run checks the directory itself
+}
+EVAL_OUT_OF_RANGE = {
+    "episodes": ["0"],
+    "seed": ["-1", "99999999999", str(MAX_SEED + 1)],
+    "env": ["moon"],
+    "video_episodes": ["-1"],
+    "video_format": ["avi"],
+    "video_fps": ["0"],
+    "device": ["tpu"],
+    "threads": ["0"],
+}
+EVAL_FREE = {"checkpoint", "video", "wandb"}
+
+
+def declared_keys(cls: type, prefix: str = "") -> dict[str, Any]:
+    """``{dotted key: type hint}`` for every field of ``cls``, nested dataclasses walked too."""
+    keys: dict[str, Any] = {}
+    hints = typing.get_type_hints(cls)
+    for field in dataclasses.fields(cls):
+        key, hint = f"{prefix}{field.name}", hints[field.name]
+        keys[key] = hint
+        if dataclasses.is_dataclass(hint):
+            keys.update(declared_keys(hint, f"{key}."))
+    return keys
+
+
+def wrong_type_values(hint: Any) -> list[str]:
+    """Command-line values that are not of type ``hint`` (None allowed where it is)."""
+    args = [a for a in typing.get_args(hint) if a is not type(None)]
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        hint = args[0]
+    if dataclasses.is_dataclass(hint):
+        return ["5"]
+    if typing.get_origin(hint) is list:
+        return ["abc", "[[1]]" if typing.get_args(hint) == (int,) else "[1]"]
+    return {
+        bool: ["abc", "1"],
+        int: ["abc", "1.5", "true", "[1]"],
+        float: ["abc", "true", "[1]"],
+        str: ["5", "true", "[a]"],
+    }[hint]
+
+
+@functools.cache
+def composed(conf_dir: Path, config_name: str) -> dict:
+    from hydra import compose, initialize_config_dir
+
+    register_defaults()
+    with initialize_config_dir(config_dir=str(conf_dir), version_base="1.3"):
+        cfg = compose(config_name=config_name)
+    return OmegaConf.to_container(cfg, resolve=True)
+
+
+def first_error(override: str, conf_dir: Path, config_name: str, cls: type) -> str | None:
+    """What train.py/eval.py report for ``override`` before anything starts, or None.
+
+    Their two checks in their order: ``walker_rl.cli`` on the command line, then
+    ``load_config`` on the composed mapping, with the value parsed by Hydra's own parser.
+    """
+    error = command_line_error([override], conf_dir)
+    if error is not None:
+        return error
+    parsed = OverridesParser.create().parse_override(override)
+    data = copy.deepcopy(composed(conf_dir, config_name))
+    if cls is EvalConfig:
+        data["checkpoint"] = data["checkpoint"] or "some.pt"
+    *parents, leaf = parsed.key_or_group.split(".")
+    node = data
+    for part in parents:
+        node = node[part]
+    node[leaf] = parsed.value()
+    try:
+        load_config(cls, data)
+    except ConfigError as error:
+        return str(error)
+    return None
+
+
+CASES = [
+    (TrainConfig, TRAIN_OUT_OF_RANGE, TRAIN_FREE, CONF_DIR, "config"),
+    (EvalConfig, EVAL_OUT_OF_RANGE, EVAL_FREE, CONF_DIR / "eval", "eval"),
+]
+
+
+@pytest.mark.parametrize("cls,out_of_range,free,conf_dir,name", CASES, ids=["train", "eval"])
+def test_every_declared_key_rejects_bad_values_in_one_line(cls, out_of_range, free, conf_dir, name):
+    keys = declared_keys(cls)
+    assert set(keys) == set(out_of_range) | free, "classify the new key in the tables above"
+    assert not set(out_of_range) & free
+    checked = 0
+    for key, hint in keys.items():
+        bad = [(v, False) for v in wrong_type_values(hint)]
+        bad += [(v, True) for v in out_of_range.get(key, [])]
+        for value, exact in bad:
+            message = first_error(f"{key}={value}", conf_dir, name, cls)
+            assert message is not None, f"{key}={value} was accepted"
+            assert "\n" not in message, message
+            named = f"{key}={value}" if exact else key
+            assert named in message, (named, message)
+            checked += 1
+    assert checked > 2 * len(keys)
+
+
+@pytest.mark.parametrize("cls,name,conf_dir", [(TrainConfig, "config", CONF_DIR)])
+def test_the_walk_accepts_good_values(cls, name, conf_dir):
+    for override in ("seed=0", f"seed={MAX_SEED}", "agent.lr=0.001", "wandb.tags=[a,b]"):
+        assert first_error(override, conf_dir, name, cls) is None, override
+    assert first_error(f"seed={MAX_SEED}", CONF_DIR / "eval", "eval", EvalConfig) is None

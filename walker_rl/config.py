@@ -56,6 +56,24 @@ class RecipeConfig:
     stall_reward: float = 60.0  # a clipped return above this starts the schedules
     buffer_size: int = 1_500_000
 
+    def __post_init__(self) -> None:
+        # the same rules as the keys these values are copied into, so that a bad recipe value
+        # is reported under the key that was typed, not under agent.* or schedule.*
+        for name in ("lr", "lr_end"):
+            _positive(f"env.recipe.{name}", getattr(self, name))
+        for name in ("tau", "tau_end"):
+            _in_unit_interval(f"env.recipe.{name}", getattr(self, name))
+        for name in ("sigma_a", "sigma_a_end", "sigma_t", "sigma_t_end"):
+            _at_least(f"env.recipe.{name}", getattr(self, name), 0.0)
+        for name in ("batch_size", "batch_size_end"):
+            _at_least(f"env.recipe.{name}", getattr(self, name), 1)
+        _one_of("env.recipe.batch_size_kind", self.batch_size_kind, SCHEDULE_KINDS)
+        for name in ("min_reward", "min_reward_end"):
+            _at_most(f"env.recipe.{name}", getattr(self, name), 0.0)
+        _at_least("env.recipe.horizon", self.horizon, 1)
+        _finite("env.recipe.stall_reward", self.stall_reward)
+        _at_least("env.recipe.buffer_size", self.buffer_size, 1)
+
 
 @dataclass
 class EnvConfig:
@@ -159,6 +177,7 @@ class ScheduleConfig:
     batch_size: ParamSchedule = field(default_factory=ParamSchedule)
 
     def __post_init__(self) -> None:
+        _finite("schedule.stall_reward", self.stall_reward)
         _at_least("schedule.horizon", self.horizon, 1)
         for name in SCHEDULED_PARAMS:
             param: ParamSchedule = getattr(self, name)
@@ -250,12 +269,15 @@ class TrainConfig:
     experiment: str | None = None  # name of the conf/experiment file, for logs only
 
     def __post_init__(self) -> None:
+        check_seed("seed", self.seed)
         _at_least("total_frames", self.total_frames, 1)
         if self.total_episodes is not None:
             _at_least("total_episodes", self.total_episodes, 1)
         _at_least("threads", self.threads, 1)
         _at_least("objective_episodes", self.objective_episodes, 1)
         _at_least("frames_per_batch", self.frames_per_batch, 1)
+        if self.target_avg10 is not None:
+            _finite("target_avg10", self.target_avg10)
         check_device(self.device)
         if self.agent.batch_size > self.replay.capacity:
             raise ConfigError(
@@ -310,6 +332,7 @@ class EvalConfig:
         if not self.checkpoint:
             raise ConfigError("checkpoint=None: give checkpoint=PATH (a .pt file or a run dir)")
         _at_least("episodes", self.episodes, 1)
+        check_seed("seed", self.seed)
         if self.env is not None:
             _one_of("env", self.env, TERRAINS)
         _at_least("video_episodes", self.video_episodes, 0)
@@ -348,6 +371,18 @@ def resolve_device(device: str) -> str:
 # ---- checks -------------------------------------------------------------------------------
 
 
+# The largest seed accepted. NumPy's global seed must be below 2**32, and the seeds derived from
+# it are larger (training episode k runs with env seed seed + k, eval episode i with seed + i);
+# 2**31 - 1 leaves room for 2**31 such episodes with every derived seed still below 2**32.
+MAX_SEED = 2**31 - 1
+
+
+def check_seed(key: str, value: int) -> None:
+    """Rejects seeds outside ``0..MAX_SEED``."""
+    if not 0 <= value <= MAX_SEED:
+        raise ConfigError(f"{key}={value}: must be an integer in 0..{MAX_SEED}")
+
+
 def _show(value: Any) -> str:
     """A number as a user would type it: 0.0 -> 0, 1e-05 stays 1e-05."""
     return f"{value:g}" if isinstance(value, float) else str(value)
@@ -371,6 +406,11 @@ def _at_least(key: str, value: float, bound: float) -> None:
 def _at_most(key: str, value: float, bound: float) -> None:
     if not (value <= bound and math.isfinite(value)):
         raise ConfigError(f"{key}={_show(value)}: must be <= {_show(bound)}")
+
+
+def _finite(key: str, value: float) -> None:
+    if not math.isfinite(value):
+        raise ConfigError(f"{key}={_show(value)}: must be a finite number")
 
 
 def _in_unit_interval(key: str, value: float) -> None:
