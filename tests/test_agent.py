@@ -1,17 +1,20 @@
-"""The TD3 parts: network shapes, Xavier re-initialisation, policy delay, bootstrapping."""
+"""The TD3 parts: network shapes, Xavier re-initialisation, policy delay, bootstrapping, the
+per-row TD errors for prioritised replay, the Huber critic loss and the LayerNorm options."""
 
 import pytest
 import torch
 from tensordict import TensorDict
 from torchrl.collectors import Collector
-from torchrl.objectives import SoftUpdate, TD3Loss
+from torchrl.objectives import SoftUpdate, TD3Loss, ValueEstimators
 
 from walker_rl.agent import TD3Agent
 from walker_rl.bench.variants import use_torchrl_actor_loss, use_torchrl_soft_update
+from walker_rl.checkpoint import CheckpointError
 from walker_rl.config import AgentConfig
 from walker_rl.envs import make_env
+from walker_rl.evaluation import actor_from_checkpoint
 from walker_rl.losses import FirstCriticTD3Loss
-from walker_rl.networks import xavier_reinit_
+from walker_rl.networks import make_actor, make_critic, xavier_reinit_
 from walker_rl.target_update import ForeachSoftUpdate
 from walker_rl.training import STORED_KEYS
 
@@ -167,3 +170,157 @@ def test_soft_update_still_reaches_the_targets_after_loading_a_state(env, batch)
     expected = target.apply(lambda t, o: 0.75 * t + 0.25 * o, agent.loss.actor_network_params)
     got = agent.loss.target_actor_network_params
     assert all(torch.allclose(got[k], v, atol=1e-6) for k, v in expected.items(True, True))
+
+
+def _torchrl_td3loss(env, hp, loss_function):
+    """TorchRL's own TD3Loss (vmapped critics) as the agent builds it, for comparisons."""
+    reference = TD3Loss(
+        actor_network=make_actor(24, 4, hp.hidden_sizes, layer_norm=hp.actor_layer_norm),
+        qvalue_network=make_critic(24, 4, hp.hidden_sizes, layer_norm=hp.critic_layer_norm),
+        action_spec=env.action_spec,
+        num_qvalue_nets=2,
+        policy_noise=hp.sigma_t,
+        noise_clip=hp.noise_clip,
+        loss_function=loss_function,
+        delay_actor=True,
+        delay_qvalue=True,
+    )
+    reference.make_value_estimator(ValueEstimators.TD0, gamma=hp.gamma)
+    return reference
+
+
+@pytest.mark.parametrize("layer_norm", [False, True], ids=["plain", "layer-norm"])
+@pytest.mark.parametrize(
+    ("critic_loss", "loss_function"), [("l2", "l2"), ("huber", "smooth_l1")], ids=["l2", "huber"]
+)
+def test_update_writes_td_error_and_the_configured_critic_loss(
+    env, batch, critic_loss, loss_function, layer_norm
+):
+    hp = AgentConfig(
+        hidden_sizes=[32, 24],
+        critic_loss=critic_loss,
+        critic_layer_norm=layer_norm,
+        actor_layer_norm=layer_norm,
+    )
+    agent = TD3Agent(24, env.action_spec, hp)
+    reference = _torchrl_td3loss(env, hp, loss_function)
+    reference.load_state_dict(agent.loss.state_dict())
+    other = _torchrl_td3loss(env, hp, {"l2": "smooth_l1", "smooth_l1": "l2"}[loss_function])
+    other.load_state_dict(agent.loss.state_dict())
+    rows = batch[:64].clone()
+
+    torch.manual_seed(0)  # the target-policy noise
+    expected_loss, info = reference.value_loss(rows.clone())
+    torch.manual_seed(0)
+    forward = rows.clone()
+    reference(forward)  # TD3Loss.forward: max over critics of the squared errors, per row
+    torch.manual_seed(0)
+    other_loss, _ = other.value_loss(rows.clone())
+    torch.manual_seed(0)
+    sample = rows.clone()
+    losses = agent.update(sample)
+
+    assert info["td_error"].shape == (2, 64)
+    td_error = sample["td_error"]
+    assert td_error.shape == (64,) and not td_error.requires_grad
+    torch.testing.assert_close(td_error, info["td_error"].max(0).values.sqrt())
+    torch.testing.assert_close(td_error**2, forward["td_error"])
+    delta = (info["pred_value"] - info["target_value"]).abs()  # [critics, rows]
+    torch.testing.assert_close(td_error, delta.max(0).values)
+    torch.testing.assert_close(losses["loss_qvalue"], expected_loss.detach())
+    assert not torch.allclose(losses["loss_qvalue"], other_loss.detach())  # l2 != smooth_l1
+
+
+def test_huber_loss_is_linear_beyond_an_error_of_one(env, batch):
+    """Huber: 0.5 delta ** 2 below |delta| = 1, |delta| - 0.5 above, summed over the critics."""
+    agent = TD3Agent(24, env.action_spec, AgentConfig(hidden_sizes=[32, 24], critic_loss="huber"))
+    rows = batch[:64].clone()
+    rows["next", "reward"] = rows["next", "reward"] + 5 * torch.randn(64, 1)  # big errors too
+    torch.manual_seed(0)
+    _, info = agent.loss.value_loss(rows.clone())
+    torch.manual_seed(0)
+    losses = agent.update(rows)
+    delta = (info["pred_value"] - info["target_value"]).abs()
+    assert (delta > 1).any() and (delta < 1).any()
+    huber = torch.where(delta < 1, 0.5 * delta**2, delta - 0.5)
+    torch.testing.assert_close(losses["loss_qvalue"], huber.sum(0).mean())
+
+
+def _layer_norms(module):
+    return [m for m in module.modules() if isinstance(m, torch.nn.LayerNorm)]
+
+
+@pytest.mark.parametrize(
+    ("critic_layer_norm", "actor_layer_norm"), [(False, False), (True, False), (False, True)]
+)
+def test_layer_norm_options_add_layer_norms(env, critic_layer_norm, actor_layer_norm):
+    hp = AgentConfig(
+        hidden_sizes=[32, 24],
+        critic_layer_norm=critic_layer_norm,
+        actor_layer_norm=actor_layer_norm,
+    )
+    agent = TD3Agent(24, env.action_spec, hp)
+    actor_norms = _layer_norms(agent.actor)
+    critic_norms = _layer_norms(agent.loss.qvalue_network)
+    assert len(actor_norms) == (2 if actor_layer_norm else 0)
+    assert len(critic_norms) == (2 if critic_layer_norm else 0)
+    assert [m.normalized_shape for m in actor_norms + critic_norms] == [(32,), (24,)] * (
+        actor_layer_norm + critic_layer_norm
+    )
+    if critic_layer_norm:  # one normalisation per hidden layer, between Linear and ReLU
+        layers = list(agent.loss.qvalue_network.module.children())
+        kinds = [type(m).__name__ for m in layers]
+        assert kinds == ["Linear", "LayerNorm", "ReLU", "Linear", "LayerNorm", "ReLU", "Linear"]
+        # both critics have their own LayerNorm parameters, and the critic loss trains them
+        norm_params = {
+            k: v.clone()
+            for k, v in agent.loss.qvalue_network_params.flatten_keys().items()
+            if k.startswith(("module.1.", "module.4."))
+        }
+        assert len(norm_params) == 4 and all(v.shape[0] == 2 for v in norm_params.values())
+        with torch.no_grad():
+            rows = env.rollout(64, agent.exploration_policy, break_when_any_done=False)
+        agent.update(rows.select(*STORED_KEYS))
+        after = agent.loss.qvalue_network_params.flatten_keys()
+        assert any(not torch.equal(after[k], v) for k, v in norm_params.items())
+
+
+def test_xavier_reinit_resets_layer_norms():
+    actor = make_actor(24, 4, [32, 24], layer_norm=True)
+    critic = make_critic(24, 4, [32, 24], layer_norm=True)
+    for module in (actor, critic):
+        norms = _layer_norms(module)
+        assert len(norms) == 2
+        with torch.no_grad():
+            for norm in norms:
+                norm.weight.uniform_(2.0, 3.0)
+                norm.bias.uniform_(0.5, 1.0)
+        xavier_reinit_(module)
+        for norm in norms:
+            assert torch.all(norm.weight == 1) and torch.all(norm.bias == 0)
+
+
+@pytest.mark.parametrize("actor_layer_norm", [False, True])
+def test_actor_from_checkpoint_rebuilds_the_layer_norm_actor(env, actor_layer_norm):
+    hp = AgentConfig(hidden_sizes=[32, 24], actor_layer_norm=actor_layer_norm)
+    agent = TD3Agent(24, env.action_spec, hp)
+    with torch.no_grad():
+        for norm in _layer_norms(agent.actor):
+            norm.weight.uniform_(0.5, 2.0)  # not the initial values, so loading must happen
+            norm.bias.uniform_(-1.0, 1.0)
+    state = {
+        "observation_size": 24,
+        "action_size": 4,
+        "config": {"agent": {"hidden_sizes": [32, 24], "actor_layer_norm": actor_layer_norm}},
+        "agent": agent.state_dict(),
+    }
+    actor = actor_from_checkpoint(state)
+    assert len(_layer_norms(actor)) == (2 if actor_layer_norm else 0)
+    observations = TensorDict({"observation": torch.randn(16, 24)}, [16])
+    with torch.no_grad():
+        expected = agent.actor(observations.clone())["action"]
+        torch.testing.assert_close(actor(observations.clone())["action"], expected)
+    # a checkpoint whose config does not say how its actor was built is refused, not misread
+    state["config"]["agent"]["actor_layer_norm"] = not actor_layer_norm
+    with pytest.raises(CheckpointError, match="usable actor"):
+        actor_from_checkpoint(state)
