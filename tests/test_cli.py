@@ -72,6 +72,23 @@ def test_eval_py_reports_a_bad_value_in_one_line(arg, expected, tmp_path):
     assert result.stderr == expected
 
 
+@pytest.mark.parametrize(
+    "content,cause",
+    [
+        (b"episodes: 100\n", "not a torch checkpoint (neither a zip archive nor a pickle)"),
+        (b"PK\x03\x04" + bytes(100), "a truncated or corrupt torch checkpoint"),
+    ],
+)
+def test_eval_py_says_why_a_checkpoint_is_unusable(content, cause, tmp_path):
+    path = tmp_path / "model.pt"
+    path.write_bytes(content)
+    result = run("eval.py", f"checkpoint={path}", f"hydra.run.dir={tmp_path / 'out'}")
+    assert result.returncode == 2
+    assert result.stderr.startswith(f"error: checkpoint {path}: {cause}")
+    assert result.stderr.count("\n") == 1
+    assert path.read_bytes() == content
+
+
 def test_good_command_lines_pass(tmp_path):
     assert command_line_error(["env=hardcore", "schedule=cosine", "replay=null"], CONF_DIR) is None
     assert command_line_error(["-m", "seed=0,1", "env=normal,hardcore"], CONF_DIR) is None

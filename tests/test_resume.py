@@ -2,16 +2,20 @@
 
 import csv
 import json
+import os
+import pickle
 import signal
 import subprocess
 import sys
 import time
+import zipfile
+from pathlib import Path
 
 import pytest
 import torch
 from conftest import ROOT, TINY, run_train
 
-from walker_rl.checkpoint import load_checkpoint
+from walker_rl.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 
 SMALL = [
     *TINY,
@@ -236,3 +240,100 @@ def test_injected_nan_keeps_the_last_finite_checkpoints(tmp_path, monkeypatch):
         assert state["agent"]["num_updates"] < 250
         assert all(torch.isfinite(v).all() for v in state["agent"]["loss"].values())
     assert json.loads((tmp_path / "summary.json").read_text())["status"] == "failed"
+
+
+class RunsCode:
+    """Unpickling this calls ``os.system``, which would create ``marker``."""
+
+    marker: Path
+
+    def __reduce__(self):
+        return (os.system, (f"touch {self.marker}",))
+
+
+def write_bad_checkpoint(kind: str, path: Path) -> None:
+    """A file at ``path`` that is not a usable walker-rl checkpoint, in the way ``kind`` says."""
+    good = path.with_name("good.pt")
+    save_checkpoint(good, {"progress": {"frames": 1}, "weights": torch.ones(64)})
+    if kind == "directory":
+        path.mkdir()
+    elif kind == "empty":
+        path.write_bytes(b"")
+    elif kind == "text":
+        path.write_text("total_frames: 300\nseed: 0\n")
+    elif kind == "truncated":
+        path.write_bytes(good.read_bytes()[: good.stat().st_size // 2])
+    elif kind == "corrupt pickle":
+        with zipfile.ZipFile(good) as source, zipfile.ZipFile(path, "w") as target:
+            for name in source.namelist():
+                data = source.read(name)
+                target.writestr(name, data[: len(data) // 2] if name.endswith("data.pkl") else data)
+    elif kind == "other zip":
+        with zipfile.ZipFile(path, "w") as archive:
+            archive.writestr("notes.txt", "not a checkpoint")
+    elif kind == "crafted torch file":
+        torch.save({"format": "walker-rl-checkpoint", "version": 1, "x": RunsCode()}, path)
+    elif kind == "crafted pickle":
+        path.write_bytes(pickle.dumps(RunsCode(), protocol=2))
+    elif kind == "crafted pickle, protocol 5":
+        path.write_bytes(pickle.dumps(RunsCode(), protocol=5))
+    elif kind == "foreign torch file":
+        torch.save({"weights": torch.zeros(3)}, path)
+
+
+CHECKPOINT_CAUSES = [
+    ("missing", "no such file"),
+    ("directory", "not a file"),
+    ("empty", "an empty file, not a torch checkpoint"),
+    ("text", "not a torch checkpoint (neither a zip archive nor a pickle)"),
+    ("truncated", "a truncated or corrupt torch checkpoint (its zip archive has no end record)"),
+    ("corrupt pickle", "a truncated or corrupt torch checkpoint ("),
+    ("other zip", "not a torch checkpoint (a zip archive without torch's data.pkl)"),
+    (
+        "crafted torch file",
+        "refused, it holds a pickled object whose loading would call posix.system",
+    ),
+    ("crafted pickle", "refused, it holds a pickled object whose loading would call posix.system"),
+    # protocol 5 is beyond what torch's weights-only unpickler parses: refused unread
+    ("crafted pickle, protocol 5", "not a torch checkpoint the safe loader can read (Unsupported"),
+    ("foreign torch file", "a torch file, but not a walker-rl checkpoint"),
+]
+
+
+@pytest.mark.parametrize("kind,cause", CHECKPOINT_CAUSES, ids=[c[0] for c in CHECKPOINT_CAUSES])
+def test_load_checkpoint_names_the_real_cause_and_runs_nothing(kind, cause, tmp_path):
+    RunsCode.marker = tmp_path / "code_ran"
+    path = tmp_path / "last.pt"
+    write_bad_checkpoint(kind, path)
+    with pytest.raises(CheckpointError) as error:
+        load_checkpoint(path)
+    message = str(error.value)
+    assert message.startswith(f"checkpoint {path}: {cause}"), message
+    assert "\n" not in message
+    assert not RunsCode.marker.exists()
+    if kind == "crafted torch file":  # the same file loaded unsafely really would run the code
+        torch.load(path, weights_only=False)
+        assert RunsCode.marker.exists()
+
+
+@pytest.mark.parametrize("kind", ["text", "crafted torch file"])
+def test_resume_from_a_bad_last_pt_is_one_line_and_touches_nothing(kind, tmp_path):
+    RunsCode.marker = tmp_path / "code_ran"
+    (tmp_path / "checkpoints").mkdir()
+    last = tmp_path / "checkpoints" / "last.pt"
+    write_bad_checkpoint(kind, last)
+    (tmp_path / "episodes.csv").write_text("episode,frames\n1,80\n")
+    before = {p: p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()}
+    result = subprocess.run(
+        [sys.executable, "train.py", f"resume={tmp_path}"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 2
+    assert (
+        result.stderr.startswith(f"error: checkpoint {last}: ") and result.stderr.count("\n") == 1
+    )
+    assert not RunsCode.marker.exists()
+    assert {p: p.read_bytes() for p in before} == before
