@@ -56,6 +56,14 @@ class SeedEachEpisode(gym.Wrapper):
         return result
 
 
+def make_gym_env(terrain: str = "normal", render: bool = False) -> SeedEachEpisode:
+    """The gymnasium env under ``make_env``: BipedalWalker-v3, a new world every episode."""
+    if terrain not in TERRAINS:
+        raise ValueError(f"terrain={terrain!r}: must be normal or hardcore")
+    kwargs = {"render_mode": "rgb_array"} if render else {}
+    return SeedEachEpisode(partial(gym.make, ENV_ID, hardcore=terrain == "hardcore", **kwargs))
+
+
 def make_env(
     terrain: str = "normal",
     seed: int | None = None,
@@ -73,11 +81,7 @@ def make_env(
         device: where the env's tensors live.
         render: build the env with ``render_mode="rgb_array"`` so frames can be recorded.
     """
-    if terrain not in TERRAINS:
-        raise ValueError(f"terrain={terrain!r}: must be normal or hardcore")
-    kwargs = {"render_mode": "rgb_array"} if render else {}
-    gym_env = SeedEachEpisode(partial(gym.make, ENV_ID, hardcore=terrain == "hardcore", **kwargs))
-    base = GymWrapper(gym_env, device=device)
+    base = GymWrapper(make_gym_env(terrain, render), device=device)
     env = TransformedEnv(
         base,
         Compose(

@@ -2,7 +2,9 @@
 
 One row per run (from its ``summary.json``), with episodes, frames and wall time until the
 10-episode average first reached 300 ("not reached by episode N" otherwise), then the median
-over the runs that reached it.
+over the runs that reached it. With ``--compare``, one row per folder of runs (a variant's
+seeds): medians, interquartile means with a bootstrap 95% interval, and the best.pt scores
+that ``eval.py`` wrote into each run's ``eval/eval.json``.
 """
 
 from __future__ import annotations
@@ -53,6 +55,86 @@ def markdown_table(rows: Sequence[dict]) -> str:
     return "\n".join(lines)
 
 
+def interquartile_mean(values: Sequence[float]) -> float:
+    """Mean of the middle half (rliable's IQM): drops the lowest and highest 25%, weighting
+    the boundary items by the fraction of them that falls inside.
+
+    Examples:
+        >>> interquartile_mean([1, 2, 3, 4])
+        2.5
+        >>> interquartile_mean([0, 10, 10, 10, 10, 10, 10, 1000])
+        10.0
+    """
+    ordered = sorted(float(v) for v in values)
+    n = len(ordered)
+    low, high = 0.25 * n, 0.75 * n
+    total = weight = 0.0
+    for i, value in enumerate(ordered):
+        inside = max(0.0, min(i + 1, high) - max(i, low))
+        total += inside * value
+        weight += inside
+    return total / weight
+
+
+def bootstrap_interval(
+    values: Sequence[float],
+    statistic=interquartile_mean,
+    resamples: int = 5000,
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> tuple[float, float]:
+    """Percentile bootstrap interval of ``statistic`` over the runs (resampled with
+    replacement, fixed seed so that a table reprints the same)."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    data = np.asarray(values, dtype=float)
+    stats = [statistic(rng.choice(data, size=data.size)) for _ in range(resamples)]
+    tail = (1 - confidence) / 2 * 100
+    return float(np.percentile(stats, tail)), float(np.percentile(stats, 100 - tail))
+
+
+def _eval_of(run: Path) -> dict | None:
+    path = run / "eval" / "eval.json"
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def variant_table(variants: dict[str, Sequence[Path]], cap: int) -> str:
+    """One row per variant (label -> its runs): seeds at 300, episodes, frames and minutes
+    to a 10-episode average of 300 (median, IQM and its bootstrap 95% interval; a run that
+    did not reach 300 counts as ``cap`` episodes, and its frames and minutes as its last),
+    and the ``eval.py`` scores of the runs' best.pt (mean of means, worst run, falls)."""
+    lines = [
+        "| variant | reached 300 | episodes: median, IQM [95% CI] | frames: median, IQM "
+        "| minutes: median | best.pt eval: mean (worst run) | falls / episodes |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for label, runs in variants.items():
+        rows = run_rows(runs)
+        reached = [r for r in rows if r["first_episode_avg10_300"]]
+        episodes = [r["first_episode_avg10_300"] or cap for r in rows]
+        frames = [r["frames_to_avg10_300"] or r["frames"] for r in rows]
+        seconds = [r["seconds_to_avg10_300"] or r["wall_time"] for r in rows]
+        low, high = bootstrap_interval(episodes)
+        evals = [e for e in map(_eval_of, runs) if e is not None]
+        if evals:
+            means = [e["mean_return"] for e in evals]
+            falls = sum(round(e["fraction_fell"] * e["episodes"]) for e in evals)
+            played = sum(e["episodes"] for e in evals)
+            scored = f"{statistics.mean(means):.1f} ({min(means):.1f})"
+            fell = f"{falls} / {played}"
+        else:
+            scored = fell = "-"
+        lines.append(
+            f"| {label} | {len(reached)} of {len(rows)} "
+            f"| {statistics.median(episodes):g}, {interquartile_mean(episodes):.1f} "
+            f"[{low:.1f}, {high:.1f}] "
+            f"| {statistics.median(frames):g}, {interquartile_mean(frames):.0f} "
+            f"| {statistics.median(seconds) / 60:.1f} | {scored} | {fell} |"
+        )
+    return "\n".join(lines)
+
+
 def _minutes(seconds: float | None) -> str:
     return "-" if seconds is None else f"{seconds / 60:.1f} min"
 
@@ -64,13 +146,30 @@ def main(argv: Sequence[str] | None = None) -> int:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("paths", nargs="+", help="run directories or folders of runs")
+    parser.add_argument(
+        "--compare",
+        action="store_true",
+        help="one row per folder (a variant's seeds) instead of one per run",
+    )
+    parser.add_argument(
+        "--cap",
+        type=int,
+        default=200,
+        help="with --compare: episodes counted for a run that did not reach 300 (default 200)",
+    )
     args = parser.parse_args(argv)
     try:
-        runs = find_runs(args.paths)
+        if args.compare:
+            variants = {str(path): find_runs([path]) for path in args.paths}
+        else:
+            runs = find_runs(args.paths)
     except FileNotFoundError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    print(markdown_table(run_rows(runs)))
+    if args.compare:
+        print(variant_table(variants, args.cap))
+    else:
+        print(markdown_table(run_rows(runs)))
     return 0
 
 
