@@ -1,6 +1,7 @@
 """Resume continues a run exactly; interrupts keep what was recorded; runs are never clobbered."""
 
 import csv
+import itertools
 import json
 import os
 import pickle
@@ -8,6 +9,8 @@ import signal
 import subprocess
 import sys
 import time
+import types
+import warnings
 import zipfile
 from pathlib import Path
 
@@ -337,3 +340,112 @@ def test_resume_from_a_bad_last_pt_is_one_line_and_touches_nothing(kind, tmp_pat
     )
     assert not RunsCode.marker.exists()
     assert {p: p.read_bytes() for p in before} == before
+
+
+# ---- the replay buffer dump survives a crash at any step of save_buffer ----
+
+
+class Crash(BaseException):
+    """Stands for the process dying (kill -9, power cut) at one line of save_buffer."""
+
+
+def buffer_holding(first: int, n: int = 20):
+    from tensordict import TensorDict
+
+    from walker_rl.replay import make_replay_buffer
+
+    buffer = make_replay_buffer(64, "fade")
+    if n:
+        x = torch.arange(first, first + n, dtype=torch.float32)
+        buffer.extend(TensorDict({"x": x}, [n]))
+    return buffer
+
+
+def loaded(path, frames):
+    """The first x of the buffer load_buffer restores for a checkpoint at ``frames``, or None."""
+    from walker_rl.training import load_buffer
+
+    buffer = buffer_holding(0, 0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        load_buffer(buffer, path, frames)
+    return int(buffer[:]["x"][0]) if len(buffer) else None
+
+
+def save_crashing_at_line(n, buffer, path, frames) -> bool:
+    """Runs save_buffer, raising Crash before its n-th executed line; whether it crashed."""
+    from walker_rl.training import save_buffer
+
+    codes = {save_buffer.__code__}
+    codes |= {c for c in save_buffer.__code__.co_consts if isinstance(c, types.CodeType)}
+    executed = 0
+
+    def line_counter(frame, event, arg):
+        nonlocal executed
+        if event == "line":
+            executed += 1
+            if executed == n:
+                raise Crash
+        return line_counter
+
+    sys.settrace(lambda frame, event, arg: line_counter if frame.f_code in codes else None)
+    try:
+        save_buffer(buffer, path, frames)
+    except Crash:
+        return True
+    finally:
+        sys.settrace(None)
+    return False
+
+
+@pytest.mark.parametrize("same_frames", [False, True])
+def test_a_crash_at_any_line_of_save_buffer_leaves_the_last_complete_dump(same_frames, tmp_path):
+    from walker_rl.training import save_buffer
+
+    old_frames, new_frames = (500, 500) if same_frames else (400, 500)
+    states = []
+    for n in itertools.count(1):
+        path = tmp_path / str(n) / "checkpoints" / "buffer"
+        path.parent.mkdir(parents=True)
+        save_buffer(buffer_holding(100), path, old_frames)  # the dump of an earlier session
+        crashed = save_crashing_at_line(n, buffer_holding(200), path, new_frames)
+        states.append(loaded(path, new_frames))
+        # the next session, resumed from last.pt at new_frames, saves and resumes again
+        save_buffer(buffer_holding(300), path, 600)
+        assert loaded(path, 600) == 300, n
+        assert sorted(p.name for p in path.parent.iterdir()) == ["buffer"]
+        if not crashed:
+            break
+    assert len(states) > 10  # every line of save_buffer and its remove() was a crash point
+    assert states[-1] == 200
+    first_new = states.index(200)
+    assert set(states[first_new:]) == {200}  # once written, the new dump is never lost
+    # before it: the earlier dump when it is of the checkpoint's frames, else none
+    assert set(states[:first_new]) == ({100} if same_frames else {None})
+
+
+def test_load_buffer_finds_a_dump_left_by_each_interrupted_step(tmp_path):
+    from walker_rl.training import save_buffer
+
+    checkpoints = tmp_path / "checkpoints"
+    checkpoints.mkdir()
+    path, tmp, old = (
+        checkpoints / "buffer",
+        checkpoints / ".buffer.tmp",
+        checkpoints / ".buffer.old",
+    )
+    save_buffer(buffer_holding(100), path, 400)
+    save_buffer(buffer_holding(200), checkpoints / "b", 500)
+    # between the two renames: the new dump still at .buffer.tmp, the old one at .buffer.old
+    path.rename(old)
+    (checkpoints / "b").rename(tmp)
+    assert loaded(path, 500) == 200 and loaded(path, 400) == 100
+    # .buffer.tmp without frames.txt: written only in part, never loaded
+    (tmp / "frames.txt").unlink()
+    assert loaded(path, 500) is None and loaded(path, 400) == 100
+    # a dump whose frames.txt names other frames than the checkpoint: not loaded, and a warning
+    from walker_rl.training import load_buffer
+
+    with pytest.warns(UserWarning, match="saved at frame 400, the checkpoint at frame 500"):
+        assert load_buffer(buffer_holding(0, 0), path, 500) is None
+    assert old.is_dir()  # loading removes nothing
