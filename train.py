@@ -21,13 +21,32 @@ class JobFailed(Exception):
     """In a multirun, a failed job raises this (Hydra records it) so the other jobs still run."""
 
 
+class SweepInterrupted(BaseException):
+    """Ends a multirun after Ctrl-C: Hydra's launchers record a job's ``Exception`` and start
+    the next job, but let a ``BaseException`` through."""
+
+
 def fail(message: str, code: int) -> None:
-    """One line on stderr, then exit ``code``; in a multirun, fail this job only."""
+    """One line on stderr, then exit ``code``; in a multirun, fail this job only, or stop the
+    whole sweep when the job was interrupted."""
     from hydra.core.hydra_config import HydraConfig
     from hydra.types import RunMode
 
+    hydra_config = HydraConfig.get()
+    if hydra_config.mode == RunMode.MULTIRUN and code == EXIT_CODES["interrupted"]:
+        from walker_rl.sweep import mark_interrupted, write_sweep_summary
+
+        sweep_dir, job = hydra_config.sweep.dir, hydra_config.job.num
+        mark_interrupted(sweep_dir, job)
+        write_sweep_summary(sweep_dir)
+        print(
+            f"error: sweep interrupted in job {job}, later jobs not started "
+            f"({sweep_dir}/summary.md): {message}",
+            file=sys.stderr,
+        )
+        raise SweepInterrupted(message)
     print(f"error: {message}", file=sys.stderr)
-    if HydraConfig.get().mode == RunMode.MULTIRUN:
+    if hydra_config.mode == RunMode.MULTIRUN:
         raise JobFailed(message)
     # everything is saved; a late Ctrl-C must not print a traceback while Python exits
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -62,6 +81,8 @@ def main(cfg: DictConfig) -> float | None:
         summary = train(config, run_dir, resume=checkpoint)
     except NonFiniteError as error:
         fail(str(error), 3)
+    except KeyboardInterrupt:  # Ctrl-C while the run was being set up: nothing trained yet
+        fail(f"interrupted before training started in {run_dir}", EXIT_CODES["interrupted"])
     if summary.status != "finished":
         fail(
             f"run {summary.status} after {summary.episodes} episodes, {summary.frames} frames; "
@@ -73,4 +94,10 @@ def main(cfg: DictConfig) -> float | None:
 
 if __name__ == "__main__":
     exit_on_bad_command_line(Path(__file__).resolve().parent.joinpath("conf"))
-    main()
+    try:
+        main()
+    except (SweepInterrupted, KeyboardInterrupt) as stop:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        if isinstance(stop, KeyboardInterrupt):  # between two jobs, or while Hydra set one up
+            print("error: interrupted", file=sys.stderr)
+        sys.exit(EXIT_CODES["interrupted"])

@@ -1,8 +1,11 @@
 """Hydra multirun: one directory per job, a summary table, failures contained; Optuna search."""
 
 import csv
+import json
+import signal
 import subprocess
 import sys
+import time
 
 import yaml
 from conftest import ROOT, TINY
@@ -65,3 +68,47 @@ def test_tiny_optuna_search_reports_best_params(tmp_path):
     with open(tmp_path / "summary.csv") as file:
         objectives = [float(row["objective"]) for row in csv.DictReader(file)]
     assert len(objectives) == 2 and best["best_value"] == max(objectives)
+
+
+def test_ctrl_c_stops_the_sweep_after_saving_the_current_job(tmp_path):
+    process = subprocess.Popen(
+        [
+            sys.executable,
+            "train.py",
+            "-m",
+            *TINY,
+            "total_frames=100000",
+            "seed=0,1,2",
+            f"hydra.sweep.dir={tmp_path}",
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    episodes = tmp_path / "0" / "episodes.csv"
+    try:
+        deadline = time.time() + 180
+        while time.time() < deadline and process.poll() is None:
+            if episodes.is_file() and len(episodes.read_text().splitlines()) >= 2:
+                break
+            time.sleep(0.5)
+        process.send_signal(signal.SIGINT)
+        _, stderr = process.communicate(timeout=120)
+    finally:
+        if process.poll() is None:  # the sweep went on: do not leave it running
+            process.kill()
+            process.communicate()
+    assert process.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    (line,) = [x for x in stderr.splitlines() if x.startswith("error:")]
+    assert line.startswith("error: sweep interrupted in job 0, later jobs not started")
+    assert f"python train.py resume={tmp_path / '0'}" in line
+    assert not (tmp_path / "1").exists() and not (tmp_path / "2").exists()
+    assert json.loads((tmp_path / "0" / "summary.json").read_text())["status"] == "interrupted"
+    assert (tmp_path / "0" / "checkpoints" / "last.pt").is_file()
+    with open(tmp_path / "summary.csv") as file:
+        rows = list(csv.DictReader(file))
+    assert [(row["job"], row["status"]) for row in rows] == [("0", "interrupted")]
+    summary = (tmp_path / "summary.md").read_text()
+    assert summary.startswith("**Sweep interrupted** during job 0; the jobs after it did not run.")

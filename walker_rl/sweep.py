@@ -2,7 +2,9 @@
 
 One row per job: its overrides (what differs between jobs), status, best 10-episode average
 and the first episode whose 10-episode average reached 300. A job that failed before writing
-``summary.json`` is listed as failed. ``python -m walker_rl.plot SWEEP_DIR`` draws the runs.
+``summary.json`` is listed as failed. A sweep stopped by Ctrl-C (``train.py`` calls
+``mark_interrupted``) says so above its table. ``python -m walker_rl.plot SWEEP_DIR`` draws
+the runs.
 """
 
 from __future__ import annotations
@@ -26,9 +28,26 @@ COLUMNS = (
     "first_episode_avg10_300",
     "objective",
 )
+# written into the sweep directory when SIGINT/SIGTERM stopped the sweep
+STATUS_FILE = "sweep_status.json"
+
+
+def mark_interrupted(sweep_dir: str | Path, job: str) -> None:
+    """Records that the sweep stopped during job ``job`` (its number) and ran no later job."""
+    status = {"status": "interrupted", "interrupted_job": str(job)}
+    (Path(sweep_dir) / STATUS_FILE).write_text(json.dumps(status) + "\n")
+
+
+def sweep_status(sweep_dir: str | Path) -> dict[str, Any]:
+    """``{"status": "interrupted", "interrupted_job": N}``, or ``{}`` for a sweep not stopped."""
+    try:
+        return json.loads((Path(sweep_dir) / STATUS_FILE).read_text())
+    except (OSError, ValueError):
+        return {}
 
 
 def sweep_rows(sweep_dir: Path) -> list[dict[str, Any]]:
+    interrupted_job = sweep_status(sweep_dir).get("interrupted_job")
     rows = []
     for overrides_file in sorted(sweep_dir.glob("*/.hydra/overrides.yaml")):
         job_dir = overrides_file.parent.parent
@@ -36,7 +55,7 @@ def sweep_rows(sweep_dir: Path) -> list[dict[str, Any]]:
         row: dict[str, Any] = {
             "job": job_dir.name,
             "overrides": " ".join(overrides),
-            "status": "failed",
+            "status": "interrupted" if job_dir.name == interrupted_job else "failed",
         }
         summary_file = job_dir / "summary.json"
         if summary_file.is_file():
@@ -53,6 +72,9 @@ def write_sweep_summary(sweep_dir: str | Path) -> list[dict[str, Any]]:
         writer.writeheader()
         writer.writerows(rows)
     lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+    job = sweep_status(sweep_dir).get("interrupted_job")
+    if job is not None:
+        lines[:0] = [f"**Sweep interrupted** during job {job}; the jobs after it did not run.", ""]
     for row in rows:
         cells = [_cell(row[key]) for key in COLUMNS]
         lines.append("| " + " | ".join(cells) + " |")
@@ -72,6 +94,9 @@ class SweepSummary(Callback):
     The table is rewritten after every job, failed ones included, so it is complete even when
     Hydra ends the sweep by re-raising a failed job's error.
     """
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        (Path(config.hydra.sweep.dir) / STATUS_FILE).unlink(missing_ok=True)  # from a rerun
 
     def on_job_end(self, config: DictConfig, job_return: Any, **kwargs: Any) -> None:
         from hydra.core.hydra_config import HydraConfig
