@@ -138,7 +138,7 @@ class AgentConfig:
 class ReplayConfig:
     # uniform (TorchRL RandomSampler) | fade (walker_rl FadeSampler) | lap (prioritised by TD
     # error, LAP form) | fade_lap (fade weight x LAP priority); both LAP options are
-    # walker_rl.replay.FadePrioritizedSampler
+    # walker_rl.replay.PrioritizedFadeSampler
     sampler: str = "uniform"
     capacity: int = 1_000_000  # transitions kept; the oldest are overwritten
     fade: float = 7.0  # fade strength: weight of age rank i is tanh(fade (i/N)^2)

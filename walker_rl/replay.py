@@ -121,8 +121,8 @@ class PrioritizedFadeSampler(FadeSampler):
     priority from the critics' latest TD error ``delta_i`` (LAP, Fujimoto et al. 2020: floor
     1 and alpha 0.4, paired with a Huber critic loss and no importance weights) and the fade
     weight is ``FadeSampler``'s ``tanh(fade * (rank / N) ** 2)``; with ``fade=None`` only the
-    priorities count. New items, and items written over old ones, get the largest priority
-    stored, so each is likely drawn soon after it arrives.
+    priorities count. New items, and items written over old ones, get the running maximum
+    priority (as in LAP's code), so each is likely drawn soon after it arrives.
 
     Priorities come back through TorchRL's priority path: ``buffer.update_priority(index,
     priority)`` with the ``"index"`` of a sampled batch and ``|delta|`` per row. Sampling is
@@ -175,6 +175,8 @@ class PrioritizedFadeSampler(FadeSampler):
         self._acceptance = 0.5  # running estimate, only sizes the candidate draws
 
     def _write(self, index: torch.Tensor | int) -> None:
+        if isinstance(index, torch.Tensor):
+            index = index.cpu()
         self.priority[index] = self._bound
 
     def extend(self, index: torch.Tensor) -> None:
@@ -190,7 +192,7 @@ class PrioritizedFadeSampler(FadeSampler):
         self, index: torch.Tensor, priority: torch.Tensor, *, storage: Storage | None = None
     ) -> None:
         """Sets the items at ``index`` to priority ``max(|priority|, floor) ** alpha``."""
-        index = torch.as_tensor(index, dtype=torch.long).reshape(-1)
+        index = torch.as_tensor(index, dtype=torch.long).cpu().reshape(-1)
         value = torch.as_tensor(priority, dtype=torch.float32).detach().cpu().abs()
         value = value.reshape(-1).clamp_min(self.floor).pow(self.alpha)
         self.priority[index] = value.expand(index.shape)
