@@ -2,7 +2,9 @@
 
 import pytest
 import torch
+from torchrl.data import Bounded, Unbounded
 from torchrl.envs import Compose, GymEnv, RewardSum, TransformedEnv
+from torchrl.envs.utils import check_env_specs
 
 from walker_rl.envs import CLIPPED_RETURN, RAW_RETURN, RAW_REWARD, make_env, reward_clip_of
 from walker_rl.transforms import MinRewardClip
@@ -60,3 +62,18 @@ def test_positive_min_reward_is_refused(bad):
     with pytest.raises(ValueError, match="must be <= 0"):
         clip.min_reward = bad
     assert clip.min_reward == -8.0
+
+
+def test_reward_spec_is_bounded_below_by_min_reward_and_follows_it():
+    env = make_env("normal", seed=0, min_reward=-8.0)
+    spec = env.reward_spec
+    assert isinstance(spec["reward"], Bounded) and spec["reward"].space.low.item() == -8.0
+    assert isinstance(spec[RAW_REWARD], Unbounded)  # the copy taken before the clip
+    rewards = falling_rollout(env)["next", "reward"]
+    assert spec["reward"].is_in(rewards) and rewards.min().item() == pytest.approx(-8.0)
+    assert not spec["reward"].is_in(torch.tensor([-9.0]))
+    check_env_specs(env)
+    reward_clip_of(env).min_reward = -30.0
+    assert env.reward_spec["reward"].space.low.item() == -30.0
+    assert env.reward_spec["reward"].is_in(torch.tensor([-29.0]))
+    check_env_specs(env)
