@@ -6,7 +6,13 @@ is not installed that walks ``sys.path`` with a ``stat`` per entry: 8% of an eag
 update here (``scripts/update_variants.py``, docs/benchmarks.md). ``cache_module_lookups`` gives
 ``tensordict.base`` a memoised ``find_spec``, so each module name is looked up once. Whether
 pandas (or h5py, tqdm) is installed does not change while a run lasts, so nothing else
-changes. ``import walker_rl`` applies it.
+changes. ``import walker_rl`` applies it, so that the training code, the entry points and
+the benchmarks (``walker_rl.bench``, ``scripts/``) all run with it.
+
+It is applied only to the tensordict it was measured on (``MEASURED_ON``, 0.14.x) and only
+while ``tensordict.base`` still imports ``importlib`` as a module global, which is what it
+replaces; on anything else it leaves tensordict alone. ``tests/test_tensordict_lookups.py``
+fails when upstream changes what it patches.
 """
 
 from __future__ import annotations
@@ -16,7 +22,10 @@ import importlib
 import importlib.util
 import types
 
+import tensordict
 import tensordict.base
+
+MEASURED_ON = (0, 14)  # tensordict major.minor the patch was measured and tested on
 
 
 @functools.cache
@@ -24,17 +33,31 @@ def _find_spec(name: str, package: str | None = None):
     return importlib.util.find_spec(name, package)
 
 
-def cache_module_lookups() -> None:
+def cache_module_lookups() -> bool:
     """Memoises ``find_spec`` for ``tensordict.base``; any other module keeps the real one.
+
+    Returns whether the cache is in place: False on a tensordict other than ``MEASURED_ON``
+    or one whose ``tensordict.base`` no longer holds ``importlib``, which it leaves as it is.
 
     Examples:
         >>> import tensordict.base
         >>> cache_module_lookups()
+        True
         >>> tensordict.base.importlib.util.find_spec("json") is not None
         True
     """
-    if not isinstance(tensordict.base.importlib, _CachedImportlib):
-        tensordict.base.importlib = _CachedImportlib()
+    current = getattr(tensordict.base, "importlib", None)
+    if isinstance(current, _CachedImportlib):
+        return True
+    if current is not importlib or not _is_measured_version(tensordict.__version__):
+        return False
+    tensordict.base.importlib = _CachedImportlib()
+    return True
+
+
+def _is_measured_version(version: str) -> bool:
+    parts = version.split(".")[:2]
+    return all(p.isdigit() for p in parts) and tuple(int(p) for p in parts) == MEASURED_ON
 
 
 class _CachedImportlib(types.SimpleNamespace):
