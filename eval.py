@@ -1,4 +1,8 @@
-"""Score a trained walker: ``python eval.py checkpoint=RUN_DIR_OR_PT [episodes=100] ...``."""
+"""Score a trained walker: ``python eval.py checkpoint=RUN_DIR_OR_PT [episodes=100] ...``.
+
+Episode i runs with env seed ``seed + i``; ``seed`` takes 0..2**31 - 1. TorchRL's INFO lines
+are kept out of the output; ``RL_LOGGING_LEVEL=INFO python eval.py ...`` shows them.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +12,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from walker_rl.cli import exit_on_bad_command_line
+from walker_rl.cli import exit_on_bad_command_line, quiet_library_logs
 from walker_rl.config import ConfigError, EvalConfig, load_config, register_defaults
 
 register_defaults()
@@ -33,4 +37,5 @@ def main(cfg: DictConfig) -> float:
 
 if __name__ == "__main__":
     exit_on_bad_command_line(Path(__file__).resolve().parent.joinpath("conf", "eval"))
+    quiet_library_logs()
     main()

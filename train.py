@@ -1,4 +1,8 @@
-"""Train TD3 on BipedalWalker-v3: ``python train.py [env=hardcore] [schedule=cosine] ...``."""
+"""Train TD3 on BipedalWalker-v3: ``python train.py [env=hardcore] [schedule=cosine] ...``.
+
+``seed`` takes 0..2**31 - 1 (``walker_rl.config.MAX_SEED``). TorchRL's INFO lines are kept out
+of the output; ``RL_LOGGING_LEVEL=INFO python train.py ...`` shows them.
+"""
 
 from __future__ import annotations
 
@@ -9,7 +13,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from walker_rl.cli import exit_on_bad_command_line
+from walker_rl.cli import exit_on_bad_command_line, quiet_library_logs
 from walker_rl.config import ConfigError, load_train_config, register_defaults
 
 register_defaults()
@@ -94,6 +98,7 @@ def main(cfg: DictConfig) -> float | None:
 
 if __name__ == "__main__":
     exit_on_bad_command_line(Path(__file__).resolve().parent.joinpath("conf"))
+    quiet_library_logs()
     try:
         main()
     except (SweepInterrupted, KeyboardInterrupt) as stop:

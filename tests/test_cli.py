@@ -1,9 +1,11 @@
 """Command-line mistakes Hydra would report in many lines get one line and exit code 2."""
 
+import os
 import subprocess
 import sys
 
 import pytest
+from conftest import TINY, run_train
 
 from walker_rl.cli import command_line_error, group_options
 from walker_rl.compose import CONF_DIR
@@ -87,6 +89,15 @@ def test_eval_py_says_why_a_checkpoint_is_unusable(content, cause, tmp_path):
     assert result.stderr.startswith(f"error: checkpoint {path}: {cause}")
     assert result.stderr.count("\n") == 1
     assert path.read_bytes() == content
+
+
+def test_a_run_prints_no_torchrl_info_lines_unless_asked(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "RL_LOGGING_LEVEL"}
+    tiny = [*TINY, "total_frames=100", "checkpoint.best_eval_episodes=0"]
+    quiet = run_train(*tiny, run_dir=tmp_path / "quiet", env=env)
+    assert "[torchrl][INFO]" not in quiet.stdout + quiet.stderr
+    asked = run_train(*tiny, run_dir=tmp_path / "asked", env={**env, "RL_LOGGING_LEVEL": "INFO"})
+    assert "[torchrl][INFO]" in asked.stdout + asked.stderr  # the line the first run left out
 
 
 def test_good_command_lines_pass(tmp_path):

@@ -1,10 +1,12 @@
 """Checks of a ``train.py``/``eval.py`` command line that Hydra would otherwise report in
 several lines of its own: an unknown config-group option and an output directory that
 cannot be written. Each problem is one line naming the key, the value and what is allowed.
+Also ``quiet_library_logs``, which keeps TorchRL's INFO lines out of a run's output.
 """
 
 from __future__ import annotations
 
+import logging
 import os
 import sys
 import tempfile
@@ -75,6 +77,18 @@ def command_line_error(argv: Sequence[str], conf_dir: Path) -> str | None:
     if not any(given.get(k) for k in OUTPUT_DIR_KEYS[:2]) and not os.access(".", os.W_OK):
         return f"the working directory {os.getcwd()} is not writable; give hydra.run.dir=DIR"
     return None
+
+
+def quiet_library_logs() -> None:
+    """Keeps TorchRL's INFO lines ("Initialized LazyTensorStorage ...") out of the output.
+
+    TorchRL reads its level from ``RL_LOGGING_LEVEL`` when it is imported (default INFO);
+    this makes the default WARNING. ``RL_LOGGING_LEVEL=INFO python train.py`` shows them again.
+    Set in the environment, the level also holds in the processes a run starts.
+    """
+    level = os.environ.setdefault("RL_LOGGING_LEVEL", "WARNING")
+    if "torchrl" in sys.modules:  # imported already, at its own default
+        logging.getLogger("torchrl").setLevel(level)
 
 
 def exit_on_bad_command_line(conf_dir: Path, argv: Sequence[str] | None = None) -> None:
