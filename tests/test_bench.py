@@ -7,8 +7,9 @@ import sys
 
 import torch
 
-from walker_rl.bench import measure
+from walker_rl.bench import SMOKE_TEST, measure
 from walker_rl.bench.measure import BenchSettings
+from walker_rl.replay import make_replay_buffer
 
 FIGURES = {
     "env_steps_per_s",
@@ -34,6 +35,14 @@ FIGURES = {
     "sampler_fade_sample_us",
     "sampler_uniform_index_us",
     "sampler_fade_index_us",
+    "sampler_lap_sample_us",
+    "sampler_lap_index_us",
+    "sampler_lap_sample_update_us",
+    "sampler_lap_acceptance",
+    "sampler_fade_lap_sample_us",
+    "sampler_fade_lap_index_us",
+    "sampler_fade_lap_sample_update_us",
+    "sampler_fade_lap_acceptance",
     "sampler_buffer_raw_mb",
     "sampler_buffer_rss_mb",
 }
@@ -49,8 +58,16 @@ RATIOS = {
     "update_gflops_vs_matmul_peak",
     "fade_vs_uniform_sample_time",
     "fade_vs_uniform_index_time",
+    "lap_vs_uniform_sample_time",
+    "lap_vs_uniform_index_time",
+    "fade_lap_vs_uniform_sample_time",
+    "fade_lap_vs_uniform_index_time",
+    "lap_sample_update_vs_uniform_sample_time",
+    "fade_lap_sample_update_vs_uniform_sample_time",
     "buffer_memory_vs_raw",
 }
+SAMPLER_FIGURES = {name for name in FIGURES if name.startswith("sampler_")}
+SAMPLER_RATIOS = {name for name in RATIOS if name.endswith("_time")} | {"buffer_memory_vs_raw"}
 
 
 def test_quick_bench_writes_every_figure(tmp_path):
@@ -74,6 +91,63 @@ def test_quick_bench_writes_every_figure(tmp_path):
     assert 53 * 4 + 2 <= bytes_per_item <= 53 * 4 + 2 + 8
     assert result["machine"]["threads"] == 1
     assert "update_per_s_b100_uniform" in done.stdout
+    for name in ("lap", "fade_lap"):
+        assert 0 < result["figures"][f"sampler_{name}_acceptance"] <= 1
+    # labelled as a smoke test, first and last, and in the JSON
+    lines = done.stdout.strip().splitlines()
+    assert lines[0] == SMOKE_TEST and SMOKE_TEST in lines[-2]
+    assert result["smoke_test"] is True and result["note"] == SMOKE_TEST
+    assert result["sections"] == ["env", "updates", "end_to_end", "arithmetic", "samplers"]
+
+
+def test_only_samplers_runs_that_section_alone(tmp_path):
+    out = tmp_path / "bench.json"
+    done = subprocess.run(
+        [sys.executable, "-m", "walker_rl.bench", "--quick", "--only", "samplers"]
+        + ["--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    result = json.loads(out.read_text())
+    assert result["sections"] == ["samplers"]
+    assert set(result["figures"]) == SAMPLER_FIGURES
+    assert set(result["ratios"]) == SAMPLER_RATIOS
+    assert "env and collection" not in done.stdout
+
+
+def test_help_and_the_ratios_of_sections_not_run():
+    done = subprocess.run(
+        [sys.executable, "-m", "walker_rl.bench", "--help"], capture_output=True, text=True
+    )
+    assert done.returncode == 0 and "--only" in done.stdout and "smoke test" in done.stdout
+    from walker_rl.bench.__main__ import SECTIONS, _ratios
+
+    assert "samplers" in SECTIONS
+    # a ratio whose figure is None (SB3 not installed) is kept as None; one whose section
+    # did not run is left out of the JSON by run_all
+    ratios = _ratios({"train_loop_fps": 100.0, "sb3_fps": None})
+    assert ratios["train_loop_vs_sb3"] is None
+    assert ratios["update_vs_plain_b100"] == "not run"
+
+
+def test_sampler_priorities_are_heavy_tailed_and_acceptance_exact():
+    generator = torch.Generator().manual_seed(0)
+    errors = measure.td_errors(200_000, generator).abs()
+    assert 0.5 < errors.median() < 2.0  # most |TD| near the floor of 1
+    assert errors.max() > 50  # a Student-t(3) tail, not a Gaussian's
+    buffer = make_replay_buffer(1000, "fade_lap")
+    buffer.extend(measure.random_transitions(1000))
+    buffer.update_priority(torch.arange(1000), measure.td_errors(1000, generator))
+    sampler = buffer.sampler
+    accepted = measure.acceptance_rate(sampler, 1000)
+    # rejection keeps a candidate with probability weight / bound; estimate it by drawing
+    ranks = torch.randint(1, 1001, (200_000,), generator=generator)
+    slots = sampler._storage_index(ranks, 1000, 1000)
+    fade = torch.tanh(sampler.fade * (ranks / 1000) ** 2) / math.tanh(sampler.fade)
+    kept = (sampler.priority[slots] * fade / sampler._bound).mean()
+    assert abs(float(kept) - accepted) < 0.01
 
 
 def test_bench_rejects_bad_threads():

@@ -1,7 +1,9 @@
 """``python -m walker_rl.bench``: measure the pipeline's throughput, print a table, write JSON.
 
 python -m walker_rl.bench                 # the default run, a few minutes
-python -m walker_rl.bench --quick         # a smoke run of every figure (CI)
+python -m walker_rl.bench --quick         # a smoke test of every figure (CI), not a measurement
+python -m walker_rl.bench --only samplers  # one section (env, updates, end_to_end, arithmetic,
+                                           # samplers), under a minute for samplers
 python -m walker_rl.bench --out my.json --threads 2
 """
 
@@ -12,15 +14,17 @@ import json
 import os
 import platform
 import statistics
+import subprocess
 import sys
 import time
 import warnings
 from dataclasses import asdict
-from datetime import date
+from datetime import date, datetime, timezone
+from pathlib import Path
 
 import torch
 
-from walker_rl.bench import measure
+from walker_rl.bench import SMOKE_TEST, measure
 from walker_rl.bench.measure import BenchSettings
 from walker_rl.config import COMPILE_BACKENDS, DEFAULT_COMPILE_BACKEND
 
@@ -33,21 +37,47 @@ QUICK = BenchSettings(
     e2e_repeats=1,
     sampler_items=200_000,
     samples=200,
+    sampler_rounds=1,
 )
 
 
-def run_all(s: BenchSettings, log=print) -> dict:
-    """Every figure of the benchmark, as one JSON-ready dict."""
+SECTIONS = ("env", "updates", "end_to_end", "arithmetic", "samplers")
+
+
+def run_all(s: BenchSettings, log=print, sections: tuple[str, ...] = SECTIONS) -> dict:
+    """The benchmark's figures of ``sections`` (all by default), as one JSON-ready dict."""
     figures: dict[str, float | None] = {}
 
     def record(name: str, value: float | None) -> None:
         figures[name] = value
-        log(f"  {name:<40} {_fmt(value)}")
+        log(f"  {name:<48} {_fmt(value)}")
 
-    log("env and collection")
-    record("env_steps_per_s", measure.env_steps_per_second(s))
-    record("collector_fps_batch1", measure.collector_frames_per_second(s, 1))
-    record("collector_fps_batch10", measure.collector_frames_per_second(s, 10))
+    if "env" in sections:
+        log("env and collection")
+        record("env_steps_per_s", measure.env_steps_per_second(s))
+        record("collector_fps_batch1", measure.collector_frames_per_second(s, 1))
+        record("collector_fps_batch10", measure.collector_frames_per_second(s, 10))
+    if "updates" in sections:
+        _updates(s, record, log)
+    if "end_to_end" in sections:
+        _end_to_end(s, record, log)
+    if "arithmetic" in sections:
+        log("arithmetic")
+        record("flops_per_update_b100", measure.flops_per_update(s, 100))
+        record("matmul_gflops_1024", measure.matmul_gflops(s, 1024))
+    if "samplers" in sections:
+        log(f"replay sampling at {s.sampler_items:,} items (batch {s.batch_size})")
+        for name, value in measure.sampler_at_scale(s).items():
+            record(f"sampler_{name}", value)
+
+    ratios = {name: value for name, value in _ratios(figures).items() if value is not NOT_RUN}
+    log("ratios")
+    for name, value in ratios.items():
+        log(f"  {name:<48} {_fmt(value)}")
+    return {"figures": figures, "ratios": ratios}
+
+
+def _updates(s: BenchSettings, record, log) -> None:
     log("updates (sample + TD3 update)")
     for batch_size in (100, 512):
         for sampler in ("uniform", "fade"):
@@ -66,6 +96,9 @@ def run_all(s: BenchSettings, log=print) -> dict:
         f"update_per_s_b512_uniform_compiled_{DEFAULT_COMPILE_BACKEND}",
         measure.update_steps_per_second(s, 512, "uniform", compile_backend=DEFAULT_COMPILE_BACKEND),
     )
+
+
+def _end_to_end(s: BenchSettings, record, log) -> None:
     log("end to end (in turn)")
     end_to_end = {
         "train_loop_fps": lambda: measure.train_loop_frames_per_second(s),
@@ -83,57 +116,52 @@ def run_all(s: BenchSettings, log=print) -> dict:
             runs[name].append(run())
     for name, values in runs.items():
         record(name, _median(values))
-    log("arithmetic")
-    record("flops_per_update_b100", measure.flops_per_update(s, 100))
-    record("matmul_gflops_1024", measure.matmul_gflops(s, 1024))
-    log(f"replay sampling at {s.sampler_items:,} items (batch {s.batch_size})")
-    for name, value in measure.sampler_at_scale(s).items():
-        record(f"sampler_{name}", value)
 
+
+NOT_RUN = "not run"  # a ratio whose figures belong to sections this run left out
+
+
+def _ratios(f: dict[str, float | None]) -> dict[str, float | None | str]:
+    """Every ratio: None where a figure is None (SB3 not installed), NOT_RUN where one is
+    missing (its section was not run)."""
+    compiled = f"update_per_s_b100_uniform_compiled_{DEFAULT_COMPILE_BACKEND}"
+    gflops_figures = ("update_per_s_b100_uniform", "flops_per_update_b100", "matmul_gflops_1024")
+    update_gflops: float | None | str = NOT_RUN
+    if all(name in f for name in gflops_figures):
+        update, flops, peak = (f[name] for name in gflops_figures)
+        update_gflops = _divide(None if update is None else update * flops / 1e9, peak)
     ratios = {
-        "update_vs_plain_b100": _ratio(
-            figures["update_per_s_b100_uniform"], figures["plain_update_per_s_b100"]
-        ),
-        "update_vs_plain_b512": _ratio(
-            figures["update_per_s_b512_uniform"], figures["plain_update_per_s_b512"]
-        ),
+        "update_vs_plain_b100": _ratio(f, "update_per_s_b100_uniform", "plain_update_per_s_b100"),
+        "update_vs_plain_b512": _ratio(f, "update_per_s_b512_uniform", "plain_update_per_s_b512"),
         **{
             f"compiled_{backend}_vs_eager_b100": _ratio(
-                figures[f"update_per_s_b100_uniform_compiled_{backend}"],
-                figures["update_per_s_b100_uniform"],
+                f, f"update_per_s_b100_uniform_compiled_{backend}", "update_per_s_b100_uniform"
             )
             for backend in COMPILE_BACKENDS
         },
-        "compiled_vs_plain_b100": _ratio(
-            figures[f"update_per_s_b100_uniform_compiled_{DEFAULT_COMPILE_BACKEND}"],
-            figures["plain_update_per_s_b100"],
-        ),
+        "compiled_vs_plain_b100": _ratio(f, compiled, "plain_update_per_s_b100"),
         "compiled_vs_plain_b512": _ratio(
-            figures[f"update_per_s_b512_uniform_compiled_{DEFAULT_COMPILE_BACKEND}"],
-            figures["plain_update_per_s_b512"],
+            f,
+            f"update_per_s_b512_uniform_compiled_{DEFAULT_COMPILE_BACKEND}",
+            "plain_update_per_s_b512",
         ),
-        "train_loop_vs_sb3": _ratio(figures["train_loop_fps"], figures["sb3_fps"]),
-        "train_loop_compiled_vs_sb3": _ratio(
-            figures["train_loop_fps_compiled"], figures["sb3_fps"]
-        ),
-        "update_gflops_vs_matmul_peak": _ratio(
-            figures["update_per_s_b100_uniform"] * figures["flops_per_update_b100"] / 1e9,
-            figures["matmul_gflops_1024"],
-        ),
-        "fade_vs_uniform_sample_time": _ratio(
-            figures["sampler_fade_sample_us"], figures["sampler_uniform_sample_us"]
-        ),
-        "fade_vs_uniform_index_time": _ratio(
-            figures["sampler_fade_index_us"], figures["sampler_uniform_index_us"]
-        ),
-        "buffer_memory_vs_raw": _ratio(
-            figures["sampler_buffer_rss_mb"], figures["sampler_buffer_raw_mb"]
-        ),
+        "train_loop_vs_sb3": _ratio(f, "train_loop_fps", "sb3_fps"),
+        "train_loop_compiled_vs_sb3": _ratio(f, "train_loop_fps_compiled", "sb3_fps"),
+        "update_gflops_vs_matmul_peak": update_gflops,
     }
-    log("ratios")
-    for name, value in ratios.items():
-        log(f"  {name:<40} {_fmt(value)}")
-    return {"figures": figures, "ratios": ratios}
+    # replay sampling: each sampler's time against the uniform sampler's (lower is better);
+    # for the prioritised ones also sample + update_priority against the uniform sample alone
+    for sampler in ("fade", *measure.PRIORITISED):
+        for what in ("sample", "index"):
+            ratios[f"{sampler}_vs_uniform_{what}_time"] = _ratio(
+                f, f"sampler_{sampler}_{what}_us", f"sampler_uniform_{what}_us"
+            )
+    for sampler in measure.PRIORITISED:
+        ratios[f"{sampler}_sample_update_vs_uniform_sample_time"] = _ratio(
+            f, f"sampler_{sampler}_sample_update_us", "sampler_uniform_sample_us"
+        )
+    ratios["buffer_memory_vs_raw"] = _ratio(f, "sampler_buffer_rss_mb", "sampler_buffer_raw_mb")
+    return ratios
 
 
 def _median(values: list[float | None]) -> float | None:
@@ -141,7 +169,13 @@ def _median(values: list[float | None]) -> float | None:
     return statistics.median(present) if present else None
 
 
-def _ratio(a: float | None, b: float | None) -> float | None:
+def _ratio(figures: dict[str, float | None], a: str, b: str) -> float | None | str:
+    if a not in figures or b not in figures:
+        return NOT_RUN
+    return _divide(figures[a], figures[b])
+
+
+def _divide(a: float | None, b: float | None) -> float | None:
     return None if a is None or b is None or b == 0 else a / b
 
 
@@ -154,6 +188,9 @@ def _fmt(value: float | None) -> str:
 def machine() -> dict:
     return {
         "date": date.today().isoformat(),
+        "utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "commit": _commit(),
+        "load_average_1min": os.getloadavg()[0],
         "platform": platform.platform(),
         "processor": platform.processor() or platform.machine(),
         "cpus": os.cpu_count(),
@@ -163,11 +200,42 @@ def machine() -> dict:
     }
 
 
+def _commit() -> str | None:
+    """The checkout's commit, with ``+changes`` if its tracked files differ; None outside git."""
+    root = Path(__file__).resolve().parents[2]
+    try:
+        head = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True
+        )
+        changed = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+        )
+    except OSError:
+        return None
+    if head.returncode != 0:
+        return None
+    return head.stdout.strip() + ("+changes" if changed.stdout.strip() else "")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m walker_rl.bench", description=__doc__.split("\n")[0]
     )
-    parser.add_argument("--quick", action="store_true", help="tiny sizes: checks every figure runs")
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="a smoke test: tiny sizes, checks that every figure runs (not a measurement)",
+    )
+    parser.add_argument(
+        "--only",
+        nargs="+",
+        choices=SECTIONS,
+        metavar="SECTION",
+        help=f"run only these sections, of {', '.join(SECTIONS)} (default: all)",
+    )
     parser.add_argument(
         "--out", default="bench.json", help="where to write the JSON (default bench.json)"
     )
@@ -180,9 +248,21 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(args.threads)
     warnings.filterwarnings("ignore")
     settings = QUICK if args.quick else BenchSettings()
+    sections = tuple(name for name in SECTIONS if name in (args.only or SECTIONS))
+    if args.quick:
+        print(SMOKE_TEST)
     start = time.perf_counter()
-    result = {"machine": machine(), "settings": asdict(settings), **run_all(settings)}
+    result = {
+        "smoke_test": args.quick,
+        **({"note": SMOKE_TEST} if args.quick else {}),
+        "machine": machine(),
+        "settings": asdict(settings),
+        "sections": list(sections),
+        **run_all(settings, sections=sections),
+    }
     result["seconds"] = time.perf_counter() - start
+    if args.quick:
+        print(SMOKE_TEST)
     with open(args.out, "w") as file:
         json.dump(result, file, indent=2)
     print(f"wrote {args.out} ({result['seconds']:.0f} s)")
