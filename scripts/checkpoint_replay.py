@@ -17,6 +17,9 @@ import argparse
 from pathlib import Path
 
 import torch
+from tensordict import TensorDict
+from tensordict.nn import TensorDictModule
+from torch import nn
 
 from walker_rl.agent import TD3Agent
 from walker_rl.checkpoint import load_checkpoint
@@ -27,8 +30,22 @@ from walker_rl.knobs import set_exploration_sigma
 from walker_rl.run_log import read_episodes
 
 
+class ObservationPolicy(nn.Module):
+    """A TensorDict policy (the collector's: actor, then ``AdditiveGaussianModule``) as an
+    observation-to-action network, which ``run_episodes`` steps the env with."""
+
+    def __init__(self, policy: nn.Module) -> None:
+        super().__init__()
+        self.policy = policy
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        return self.policy(TensorDict({"observation": observation}))["action"]
+
+
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("run_dir", type=Path)
     parser.add_argument("--checkpoint", default="best.pt")
     parser.add_argument("--episodes", type=int, nargs="+", default=[111, 112, 113])
@@ -48,7 +65,10 @@ def main() -> None:
     print("| episode | recorded return (length) | noisy policy | actor alone |")
     print("|---|---|---|---|")
     seeds = [config["seed"] + episode for episode in args.episodes]
-    noisy, _ = run_episodes(agent.exploration_policy, terrain, seeds)
+    noisy_policy = TensorDictModule(
+        ObservationPolicy(agent.exploration_policy), in_keys=["observation"], out_keys=["action"]
+    )
+    noisy, _ = run_episodes(noisy_policy, terrain, seeds)
     alone, _ = run_episodes(agent.actor, terrain, seeds)
     for episode, with_noise, without in zip(args.episodes, noisy, alone, strict=True):
         row = recorded.get(episode)

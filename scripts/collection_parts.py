@@ -1,6 +1,7 @@
 """Where a collected frame's time goes: each layer of the pipeline's collection, timed alone.
 
     python scripts/collection_parts.py [--frames 3000] [--rounds 5] [--threads 1]
+    python scripts/collection_parts.py --quick   # smoke test: 20 frames, one round
 
 Layers, inner to outer: the gymnasium env as ``make_env`` builds it (``SeedEachEpisode``: a
 new Box2D world per episode); TorchRL's ``GymWrapper`` around it (``step_and_maybe_reset``);
@@ -31,6 +32,7 @@ from typing import Literal
 import gymnasium as gym
 import torch
 
+from walker_rl.bench import SMOKE_TEST
 from walker_rl.bench.measure import BenchSettings, bench_agent, bench_collector, round_orders
 from walker_rl.envs import ENV_ID, SeedEachEpisode, make_env
 
@@ -124,11 +126,19 @@ LAYERS: dict[str, tuple[str | None, Callable[[int], Run]]] = {  # (what it wraps
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--frames", type=int, default=3000, help="frames per layer per round")
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument(
+        "--quick", action="store_true", help="a smoke test: 20 frames, one round; not a measurement"
+    )
     args = parser.parse_args()
+    if args.quick:
+        args.frames, args.rounds = 2 * FRAMES_PER_BATCH, 1
+        print(SMOKE_TEST)
     if args.frames < FRAMES_PER_BATCH or args.frames % FRAMES_PER_BATCH:
         parser.error(f"--frames={args.frames}: must be a positive multiple of {FRAMES_PER_BATCH}")
     torch.set_num_threads(args.threads)
@@ -149,6 +159,8 @@ def main() -> None:
         print(f"| {name} | {ms[name]:.3f} | {added} |")
     own = ms[COLLECTOR] - ms[ENV] - ms[POLICY]
     print(f"| the Collector's own work (Collector - env - policy), approximate | {own:.3f} | |")
+    if args.quick:
+        print(SMOKE_TEST)
 
 
 if __name__ == "__main__":

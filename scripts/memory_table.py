@@ -16,7 +16,9 @@ from walker_rl.run_log import read_episodes
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("run_dir")
     parser.add_argument("--every", type=int, default=20_000, help="frames between rows")
     args = parser.parse_args()

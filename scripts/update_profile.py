@@ -1,6 +1,7 @@
 """How much of each TD3 update is matrix products, and what that leaves as a ceiling.
 
     python scripts/update_profile.py [--threads 1] [--updates 200] [--no-sb3]
+    python scripts/update_profile.py --quick   # smoke test: every part runs, in seconds
 
 Runs ``torch.profiler`` over the plain-PyTorch update, the pipeline's eager update and its
 compiled (inductor) update, at the benchmark's sizes (400-300, batch 100, uniform sampling
@@ -16,6 +17,10 @@ Then the ceiling: a loop whose update were its matrix products alone (the fewest
 three's), and whose collection were the raw env step alone, against Stable-Baselines3's
 TD3 with the same settings, timed in the same command; and each update with the raw env
 step, a loop whose collection cost nothing more than the env.
+
+``--quick`` profiles a few updates, compiles with aot_eager in place of inductor (whose first
+compile takes minutes on two cores) and runs Stable-Baselines3 for 200 frames: a smoke test
+of every part, not a measurement.
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ from collections.abc import Callable
 import torch
 from torch.profiler import ProfilerActivity, profile
 
+from walker_rl.bench import SMOKE_TEST
 from walker_rl.bench.measure import (
     BenchSettings,
     calls_per_second,
@@ -43,13 +49,13 @@ MATRIX_PRODUCTS = {"aten::mm", "aten::addmm", "aten::bmm", "aten::baddbmm"}
 PARTS = {"aten::_fused_adam_": "fused Adam kernel", "TorchDynamo Cache Lookup": "guard check"}
 
 
-def split(update: Callable[[], object], updates: int) -> dict[str, float]:
-    """Milliseconds per update: the unprofiled total, each part's profiled self time, and the
-    profiled total (how much the profiler slowed the update down)."""
+def split(update: Callable[[], object], updates: int, repeats: int = 3) -> dict[str, float]:
+    """Milliseconds per update: the unprofiled total (median of ``repeats`` runs), each part's
+    profiled self time, and the profiled total (how much the profiler slowed the update)."""
     for _ in range(30):  # warm-up: compiled losses compile here
         update()
     with no_recompiles("the update"):
-        total_ms = 1e3 / calls_per_second(update, updates, repeats=3, warmup=0)
+        total_ms = 1e3 / calls_per_second(update, updates, repeats=repeats, warmup=0)
         start = time.perf_counter()
         with profile(activities=[ProfilerActivity.CPU]) as profiler:
             for _ in range(updates):
@@ -65,20 +71,29 @@ def split(update: Callable[[], object], updates: int) -> dict[str, float]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--updates", type=int, default=200)
+    parser.add_argument("--updates", type=int, default=200, help="updates per timed run")
     parser.add_argument("--no-sb3", action="store_true", help="skip the Stable-Baselines3 run")
+    parser.add_argument(
+        "--quick", action="store_true", help="a smoke test at tiny sizes, not a measurement"
+    )
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    settings = BenchSettings()
+    settings, repeats, backend = BenchSettings(), 3, "inductor"
+    if args.quick:
+        print(SMOKE_TEST)
+        settings = BenchSettings(repeats=1, env_steps=200, e2e_frames=200)
+        args.updates, repeats, backend = 3, 1, "aot_eager"
     batch = settings.batch_size
 
     splits = {
-        "plain PyTorch": split(plain_update(settings, batch), args.updates),
-        "pipeline, eager": split(pipeline_update(settings, batch), args.updates),
-        "pipeline, compiled (inductor)": split(
-            pipeline_update(settings, batch, compile_backend="inductor"), args.updates
+        "plain PyTorch": split(plain_update(settings, batch), args.updates, repeats),
+        "pipeline, eager": split(pipeline_update(settings, batch), args.updates, repeats),
+        f"pipeline, compiled ({backend})": split(
+            pipeline_update(settings, batch, compile_backend=backend), args.updates, repeats
         ),
     }
     rows = ["matrix products", "fused Adam kernel", "guard check", "everything else", "total"]
@@ -112,6 +127,8 @@ def main() -> None:
         for name, parts in splits.items():
             loop = 1e3 / (parts["total"] + env_ms)
             print(f"{name} update + raw env step: {loop:.0f} frames/s, {loop / sb3:.2f}x SB3")
+    if args.quick:
+        print(SMOKE_TEST)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """What one compiled graph per gradient step, backward and Adam inside it, buys the update.
 
     python scripts/whole_step_update.py [--updates 200] [--repeats 3] [--rounds 1] [--threads 1]
+    python scripts/whole_step_update.py --quick   # smoke test: every variant and check runs
 
 ``TD3Agent``'s compiled update (``compile=true``) compiles the two losses; their backwards
 run through the autograd engine and Adam runs eagerly after them. Here each step (critic
@@ -25,10 +26,16 @@ the eager update's, must give the eager update's losses and its changes of param
 target parameters and Adam moments, to a relative ``CHECK_TOLERANCE``. A child prints the
 worst errors, e.g. ``python scripts/whole_step_update.py --variant whole-step --updates 10
 --repeats 1``. Not used by the pipeline: see docs/benchmarks.md for what it measured.
+
+``--quick`` runs every variant and check for a few updates, with the whole steps compiled by
+``QUICK_BACKEND`` (dynamo's tracing, run eagerly) and ``TD3Agent``'s losses by aot_eager in
+place of inductor, whose first compile takes minutes on two cores: a smoke test, not a
+measurement.
 """
 
 from __future__ import annotations
 
+import argparse
 import copy
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -53,6 +60,8 @@ VARIANTS = {  # ratios are against the first
     "one graph per step, plain tensors": "plain-whole-step",
 }
 HEADER = "update, batch 100, {threads} thread"
+BACKEND = "inductor"  # of the whole-step graphs
+QUICK_BACKEND = "eager"  # --quick: dynamo traces the whole step (fullgraph), then runs it eagerly
 
 
 def graph_ready(optimizer: torch.optim.Adam) -> None:
@@ -116,20 +125,20 @@ def shadowed(module: nn.Module, name: str, value: object) -> Iterator[None]:
         del module.__dict__[name]
 
 
-def compiled_step(step: Callable[..., object]) -> Callable[..., object]:
-    """``step`` as one inductor graph (``fullgraph``: a graph break is an error, not a split)."""
-    return torch.compile(step, backend="inductor", fullgraph=True)
+def compiled_step(step: Callable[..., object], backend: str) -> Callable[..., object]:
+    """``step`` as one graph (``fullgraph``: a graph break is an error, not a split)."""
+    return torch.compile(step, backend=backend, fullgraph=True)
 
 
 class WholeStepAgentUpdate:
     """``TD3Agent.update`` with each step one graph, through the agent's own TorchRL parts."""
 
-    def __init__(self, agent: TD3Agent) -> None:
+    def __init__(self, agent: TD3Agent, backend: str = BACKEND) -> None:
         self.agent = agent
         for optimizer in agent.optimizers:
             graph_ready(optimizer)
-        self.critic_step = compiled_step(self._critic_step)
-        self.actor_step = compiled_step(self._actor_step)
+        self.critic_step = compiled_step(self._critic_step, backend)
+        self.actor_step = compiled_step(self._actor_step, backend)
 
     def _critic_loss(self, params: TensorDictBase, batch: TensorDictBase) -> tuple[Tensor, Tensor]:
         with shadowed(self.agent.loss, "qvalue_network_params", params):
@@ -167,12 +176,12 @@ class WholeStepAgentUpdate:
 class WholeStepPlainUpdate:
     """``PlainTD3.update`` with each step one graph: the same maths on plain tensors."""
 
-    def __init__(self, td3: PlainTD3) -> None:
+    def __init__(self, td3: PlainTD3, backend: str = BACKEND) -> None:
         self.td3 = td3
         for optimizer in (td3.actor_optimizer, td3.critic_optimizer):
             graph_ready(optimizer)
-        self.critic_step = compiled_step(self._critic_step)
-        self.actor_step = compiled_step(self._actor_step)
+        self.critic_step = compiled_step(self._critic_step, backend)
+        self.actor_step = compiled_step(self._actor_step, backend)
 
     def _critic_loss(
         self, params: list[dict[str, Tensor]], current: Tensor, target: Tensor
@@ -294,7 +303,7 @@ def critic_loss(update: Callable[[TensorDictBase], dict], batch: TensorDictBase)
     return update(batch)["loss_qvalue"]
 
 
-def check_agent_update(buffer: TensorDictReplayBuffer) -> None:
+def check_agent_update(buffer: TensorDictReplayBuffer, backend: str = BACKEND) -> None:
     """``WholeStepAgentUpdate`` against eager ``TD3Agent`` updates, from the same start.
 
     On a new pair of agents: the compiled graphs of the one that is timed are its own.
@@ -304,7 +313,7 @@ def check_agent_update(buffer: TensorDictReplayBuffer) -> None:
     eager = bench_agent(settings)
     checked = bench_agent(settings, compile_backend="inductor")
     checked.loss.load_state_dict(eager.loss.state_dict())
-    whole = WholeStepAgentUpdate(checked)
+    whole = WholeStepAgentUpdate(checked, backend)
     generator = torch.Generator().manual_seed(1)
     batches = []
     for _ in range(CHECK_STEPS):
@@ -325,11 +334,11 @@ def check_agent_update(buffer: TensorDictReplayBuffer) -> None:
     compare_steps("whole-step", steps, states)
 
 
-def check_plain_update() -> None:
+def check_plain_update(backend: str = BACKEND) -> None:
     """``WholeStepPlainUpdate`` against ``PlainTD3.update``, from the same start."""
     torch.manual_seed(0)
     eager = plain_td3(BenchSettings())
-    whole = WholeStepPlainUpdate(copy.deepcopy(eager))
+    whole = WholeStepPlainUpdate(copy.deepcopy(eager), backend)
     generator = torch.Generator().manual_seed(1)
     batches = []
     for _ in range(CHECK_STEPS):
@@ -351,21 +360,33 @@ def check_plain_update() -> None:
     compare_steps("plain-whole-step", steps, states)
 
 
-def use_whole_steps(agent: TD3Agent, buffer: TensorDictReplayBuffer) -> None:
-    """A ``prepare`` for ``update_rate``: checks the whole steps, then gives them to ``agent``."""
-    check_agent_update(buffer)
-    agent.update = WholeStepAgentUpdate(agent)
+def use_whole_steps(
+    backend: str,
+) -> Callable[[TD3Agent, TensorDictReplayBuffer], None]:
+    """A ``prepare`` for ``update_rate``: checks the whole steps, then gives them to the agent."""
+
+    def prepare(agent: TD3Agent, buffer: TensorDictReplayBuffer) -> None:
+        check_agent_update(buffer, backend)
+        agent.update = WholeStepAgentUpdate(agent, backend)
+
+    return prepare
 
 
-def time_variant(variant: str, updates: int, repeats: int) -> float:
+def time_variant(variant: str, args: argparse.Namespace) -> float:
     """Median updates/s of one variant of ``VARIANTS`` (the whole steps checked first)."""
+    updates, repeats = args.updates, args.repeats
+    backend = QUICK_BACKEND if args.quick else BACKEND
+    agent_backend = "aot_eager" if args.quick else "inductor"
     if variant == "compiled":
-        return update_rate(updates, repeats)
+        return update_rate(updates, repeats, backend=agent_backend)
     if variant == "whole-step":
-        return update_rate(updates, repeats, prepare=use_whole_steps)
+        # a compiled agent, for its loss's settings (vmapped critics); its update is replaced,
+        # so its compiled losses never run
+        prepare = use_whole_steps(backend)
+        return update_rate(updates, repeats, backend=agent_backend, prepare=prepare)
     if variant == "plain-whole-step":
-        check_plain_update()
-        return plain_update_rate(updates, repeats, WholeStepPlainUpdate)
+        check_plain_update(backend)
+        return plain_update_rate(updates, repeats, partial(WholeStepPlainUpdate, backend=backend))
     return plain_update_rate(updates, repeats)
 
 

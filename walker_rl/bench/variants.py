@@ -1,8 +1,10 @@
-"""Command line of the scripts that time update variants, each variant in its own process.
+"""Timing update variants, each in its own process, and TorchRL's own parts to swap in.
 
 torch.compile keeps its graphs on the code it compiles, which every ``TD3Loss`` shares, so in
-one process a second compiled variant could run the first one's graphs: such scripts time
-each variant in a fresh process, one after the other.
+one process a second compiled variant could run the first one's graphs: a script built on
+``variant_main`` (``scripts/whole_step_update.py``) times each variant in a fresh process,
+one after the other. ``use_torchrl_actor_loss`` and ``use_torchrl_soft_update`` give an
+agent TorchRL's own parts in place of walker_rl's (the tests compare the two).
 """
 
 from __future__ import annotations
@@ -17,10 +19,11 @@ from contextlib import contextmanager
 
 import torch
 from torch._dynamo.utils import counters
-from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.data import TensorDictReplayBuffer
 from torchrl.objectives import SoftUpdate, TD3Loss
 
 from walker_rl.agent import TD3Agent
+from walker_rl.bench import SMOKE_TEST
 from walker_rl.bench.measure import (
     BenchSettings,
     calls_per_second,
@@ -32,16 +35,27 @@ from walker_rl.bench.plain_td3 import PlainTD3
 from walker_rl.compiling import compile_loss
 from walker_rl.target_update import make_soft_update
 
+QUICK_UPDATES = 3  # --quick: updates per timed run (one run, one round)
+
 
 def variant_parser(description: str, variants: list[str]) -> argparse.ArgumentParser:
-    """``--updates``, ``--repeats``, ``--rounds``, ``--threads``, and a child's ``--variant``."""
-    parser = argparse.ArgumentParser(description=description)
-    parser.add_argument("--updates", type=int, default=200)
-    parser.add_argument("--repeats", type=int, default=3)
+    """``--updates``, ``--repeats``, ``--rounds``, ``--threads``, ``--quick``, and a child's
+    ``--variant``."""
+    parser = argparse.ArgumentParser(
+        description=description, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--updates", type=int, default=200, help="timed updates per run")
+    parser.add_argument("--repeats", type=int, default=3, help="timed runs per process (median)")
     parser.add_argument(
         "--rounds", type=int, default=1, help="processes per variant, in shuffled rounds"
     )
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help=f"a smoke test: {QUICK_UPDATES} updates, one run, one round, the cheapest "
+        "compiler backends; checks that every variant runs (not a measurement)",
+    )
     parser.add_argument("--variant", choices=variants, help=argparse.SUPPRESS)
     return parser
 
@@ -61,7 +75,7 @@ def rates_in_own_processes(
             variant = variants[name]
             command = [sys.executable, script, "--variant", variant]
             command += ["--threads", str(args.threads), "--updates", str(args.updates)]
-            command += ["--repeats", str(args.repeats)]
+            command += ["--repeats", str(args.repeats)] + (["--quick"] if args.quick else [])
             result = subprocess.run(command, capture_output=True, text=True)
             if result.returncode != 0:
                 sys.exit(f"{variant} failed:\n{result.stderr}")
@@ -73,25 +87,33 @@ def variant_main(
     script: str,
     description: str,
     variants: dict[str, str],
-    time_variant: Callable[[str, int, int], float],
+    time_variant: Callable[[str, argparse.Namespace], float],
     header: str,
+    argv: list[str] | None = None,
 ) -> None:
     """A variant script's ``main``: as a child, time ``--variant``; else time all, print a table.
 
-    The table's ratios are against the first variant; ``header`` names the first column and
-    may use ``{threads}``.
+    ``time_variant(variant, args)`` reads ``args.updates``, ``args.repeats`` and
+    ``args.quick``. The table's ratios are against the first variant; ``header`` names the
+    first column and may use ``{threads}``.
     """
-    args = variant_parser(description, list(variants.values())).parse_args()
+    args = variant_parser(description, list(variants.values())).parse_args(argv)
+    if args.quick:
+        args.updates, args.repeats, args.rounds = QUICK_UPDATES, 1, 1
     torch.set_num_threads(args.threads)
     if args.variant:
-        print(json.dumps(time_variant(args.variant, args.updates, args.repeats)))
+        print(json.dumps(time_variant(args.variant, args)))
         return
+    if args.quick:
+        print(SMOKE_TEST)
     rates = rates_in_own_processes(script, variants, args)
     first = next(iter(variants))
     print(f"| {header.format(threads=args.threads)} | updates/s | vs {first} |")
     print("|---|---|---|")
     for name, value in rates.items():
         print(f"| {name} | {value:.0f} | {value / rates[first]:.2f}x |")
+    if args.quick:
+        print(SMOKE_TEST)
 
 
 @contextmanager
@@ -148,18 +170,6 @@ def rate_after_warm_up(
         return calls_per_second(update, updates, repeats, warmup=0)
 
 
-def recompiled_with(
-    recompile: Callable[[Callable], Callable],
-) -> Callable[[TD3Agent, TensorDictReplayBuffer], None]:
-    """A ``prepare`` for ``update_rate``: each loss method replaced by ``recompile(method)``."""
-
-    def prepare(agent: TD3Agent, _buffer: TensorDictReplayBuffer) -> None:
-        agent._value_loss = recompile(agent.loss.value_loss)
-        agent._actor_loss = recompile(agent.loss.actor_loss)
-
-    return prepare
-
-
 def use_torchrl_actor_loss(agent: TD3Agent, backend: str | None = None) -> None:
     """Gives ``agent`` TorchRL's own ``TD3Loss.actor_loss`` (both critics), compiled if asked.
 
@@ -177,8 +187,3 @@ def use_torchrl_soft_update(agent: TD3Agent) -> None:
     onto the targets, and the tau knob (``walker_rl.knobs``) keeps the old updater.
     """
     agent.target_updater = make_soft_update(agent.loss, 1.0 - agent.target_updater.eps, SoftUpdate)
-
-
-def use_torchrl_storage(buffer: TensorDictReplayBuffer) -> None:
-    """Gives ``buffer``'s ``DirectGatherStorage`` TorchRL's own ``LazyTensorStorage.get``."""
-    buffer._storage.__class__ = LazyTensorStorage

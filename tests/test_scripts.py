@@ -1,0 +1,76 @@
+"""Every script in scripts/ answers ``--help`` and runs in its quick mode, in seconds.
+
+The quick modes are smoke tests: they check that each script's every part still runs against
+the current code, not what it measures. The scripts that read a training run get a tiny one.
+"""
+
+import subprocess
+import sys
+
+import pytest
+from conftest import ROOT, TINY, run_train
+
+from walker_rl.bench import SMOKE_TEST
+
+SCRIPTS = ROOT / "scripts"
+# the arguments of each script's quick run; RUN is replaced by a tiny run's directory and
+# TMP by a fresh directory
+QUICK_ARGS = {
+    "checkpoint_replay.py": ["RUN", "--checkpoint", "last.pt", "--episodes", "1"],
+    "collection_parts.py": ["--quick"],
+    "measure_buffer_dump.py": ["--quick", "--dir", "TMP"],
+    "memory_table.py": ["RUN", "--every", "100"],
+    "memory_vs_batch.py": ["--quick"],
+    "update_profile.py": ["--quick"],
+    "whole_step_update.py": ["--quick"],
+}
+# what each one's output must hold beyond a markdown table row or its summary line
+EXPECTED = {
+    "checkpoint_replay.py": "| episode | recorded return (length) | noisy policy | actor alone |",
+    "collection_parts.py": "| Collector, 10 frames per batch |",
+    "measure_buffer_dump.py": "items=10000 dump_s=",
+    "memory_table.py": "| episode | frames | RSS MB | buffer MB | RSS - buffer MB | batch size |",
+    "memory_vs_batch.py": "| 8 | 250 |",
+    "update_profile.py": "| matrix products |",
+    "whole_step_update.py": "| one graph per step, through TorchRL's losses |",
+}
+
+
+def run_script(name: str, *args: str, timeout: int = 600) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, str(SCRIPTS / name), *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    run_dir = tmp_path_factory.mktemp("tiny_run")
+    run_train(*TINY, "logger=none", run_dir=run_dir)
+    return run_dir
+
+
+def test_every_script_has_a_quick_run():
+    assert {path.name for path in SCRIPTS.glob("*.py")} == set(QUICK_ARGS)
+
+
+@pytest.mark.parametrize("name", sorted(QUICK_ARGS))
+def test_help(name):
+    done = run_script(name, "--help", timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.startswith("usage:")
+
+
+@pytest.mark.parametrize("name", sorted(QUICK_ARGS))
+def test_quick_run(name, tiny_run, tmp_path):
+    replace = {"RUN": str(tiny_run), "TMP": str(tmp_path / "out")}
+    args = [replace.get(arg, arg) for arg in QUICK_ARGS[name]]
+    done = run_script(name, *args)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert EXPECTED[name] in done.stdout, done.stdout[-2000:]
+    if "--quick" in args:  # labelled as a smoke test, first and last
+        lines = done.stdout.strip().splitlines()
+        assert SMOKE_TEST in lines[0] and SMOKE_TEST in lines[-1], done.stdout[-2000:]
