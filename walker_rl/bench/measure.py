@@ -437,23 +437,24 @@ def sampler_at_scale(s: BenchSettings) -> dict[str, float]:
     (training does one per update), and the share of candidates the rejection keeps. All are
     timed in ``s.sampler_rounds`` rounds of ``s.samples`` calls each, every round in a new
     order (``round_orders``), median over rounds. Also the process's resident memory growth
-    when the storage is filled, and the raw bytes of the stored tensors.
+    when the storage is filled (the prioritised samplers' tables, 4 bytes per slot each, are
+    made after it), and the raw bytes of the stored tensors.
     """
     n = s.sampler_items
     rss_before = resident_memory_mb()
     storage = DirectGatherStorage(n)  # the pipeline's storage
-    buffers = {
-        name: TensorDictReplayBuffer(storage=storage, sampler=make_sampler(name, 7.0, n))
-        for name in SAMPLERS_AT_SCALE
-    }
+    uniform = TensorDictReplayBuffer(storage=storage, sampler=make_sampler("uniform"))
     chunk = 100_000
     generator = torch.Generator().manual_seed(0)
     for first in range(0, n, chunk):
-        buffers["uniform"].extend(random_transitions(min(chunk, n - first), generator))
-    rss_after = resident_memory_mb()
+        uniform.extend(random_transitions(min(chunk, n - first), generator))
+    rss_after = resident_memory_mb()  # the storage's memory, before any priority table
     raw_mb = sum(t.nbytes for t in storage._storage.values(True, True)) / 1e6
-    for name in SAMPLERS_AT_SCALE[1:]:  # the writes they missed, through their own hook
-        buffers[name].sampler.extend(torch.arange(n))
+    buffers = {"uniform": uniform}
+    for name in SAMPLERS_AT_SCALE[1:]:
+        sampler = make_sampler(name, 7.0, n)
+        sampler.extend(torch.arange(n))  # the writes it missed, through its own hook
+        buffers[name] = TensorDictReplayBuffer(storage=storage, sampler=sampler)
     for name in PRIORITISED:
         buffers[name].update_priority(torch.arange(n), td_errors(n, generator))
 
