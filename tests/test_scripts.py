@@ -4,6 +4,7 @@ The quick modes are smoke tests: they check that each script's every part still 
 the current code, not what it measures. The scripts that read a training run get a tiny one.
 """
 
+import re
 import subprocess
 import sys
 
@@ -55,6 +56,14 @@ def tiny_run(tmp_path_factory):
 
 def test_every_script_has_a_quick_run():
     assert {path.name for path in SCRIPTS.glob("*.py")} == set(QUICK_ARGS)
+
+
+def test_the_docs_cite_only_scripts_that_exist():
+    cited = set()
+    for doc in [ROOT / "README.md", *(ROOT / "docs").glob("*.md")]:
+        cited |= set(re.findall(r"scripts/(\w+\.py)", doc.read_text()))
+    assert cited, "no doc cites a script"
+    assert cited <= set(QUICK_ARGS), f"cited but missing: {sorted(cited - set(QUICK_ARGS))}"
 
 
 @pytest.mark.parametrize("name", sorted(QUICK_ARGS))
