@@ -13,6 +13,10 @@ from walker_rl.compose import CONF_DIR
 ROOT = CONF_DIR.parent
 
 
+def options(group: str) -> list[str]:
+    return sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
+
+
 def run(script: str, *args: str) -> subprocess.CompletedProcess:
     return subprocess.run(
         [sys.executable, script, *args], cwd=ROOT, capture_output=True, text=True, timeout=120
@@ -31,7 +35,10 @@ def test_group_options_mirror_the_conf_dirs():
     [
         (["env=moon"], "env=moon: no such option; choose one of hardcore, normal"),
         (["schedule=exp"], "schedule=exp: no such option; choose one of "),
-        (["-m", "replay=uniform,lifo"], "replay=lifo: no such option; choose one of fade, uniform"),
+        (
+            ["-m", "replay=uniform,lifo"],
+            f"replay=lifo: no such option; choose one of {', '.join(options('replay'))}",
+        ),
         (["experiment=paper"], "experiment=paper: no such option; choose one of baseline, "),
     ],
 )
