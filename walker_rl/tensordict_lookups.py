@@ -3,10 +3,10 @@
 tensordict 0.14's ``TensorDict.from_any``, which every ``TensorDictModule`` call runs on each
 output tensor, asks ``importlib.util.find_spec("pandas")`` each time, and for a module that
 is not installed that walks ``sys.path`` with a ``stat`` per entry: 8% of an eager TD3
-update here (``scripts/update_variants.py``, docs/benchmarks.md). ``cache_module_lookups`` gives
-``tensordict.base`` a memoised ``find_spec``, so each module name is looked up once. Whether
-pandas (or h5py, tqdm) is installed does not change while a run lasts, so nothing else
-changes. ``import walker_rl`` applies it, so that the training code, the entry points and
+update here (docs/benchmarks.md). ``cache_module_lookups`` gives ``tensordict.base`` a
+memoised ``find_spec``, so each module name is looked up once. Whether pandas (or h5py,
+tqdm) is installed does not change while a run lasts, so nothing else changes.
+``import walker_rl`` applies it, so that the training code, the entry points and
 the benchmarks (``walker_rl.bench``, ``scripts/``) all run with it.
 
 It is applied only to the tensordict it was measured on (``MEASURED_ON``, 0.14.x) and only
