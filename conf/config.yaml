@@ -6,7 +6,8 @@ defaults:
   - _self_
   - replay: uniform
   - env: normal          # normal | hardcore (hardcore also picks replay=fade, as the paper)
-  - schedule: none       # none | paper_values | linear | cosine | paper
+  - learner: walker      # walker | td3 (the paper's schedules pick td3)
+  - schedule: walker     # walker | none | paper_values | linear | cosine | paper
   - logger: csv          # csv | none | wandb | tensorboard
   - experiment: null     # a file of conf/experiment/, e.g. experiment=paper_normal
   - hparams_search: null # optuna: the paper's lr/tau search (python train.py -m hparams_search=optuna)

@@ -2,6 +2,9 @@
 # The paper's final set-up for the chosen env (env.recipe): start values, buffer size, stall
 # reward, horizon t' and end values, plus 5 episodes of random re-initialisation. On its own
 # every parameter holds its start value; linear, cosine and paper choose how they move.
+# The paper's schedules come with the paper's learner.
+defaults:
+  - override /learner: td3
 agent:
   lr: ${env.recipe.lr}
   tau: ${env.recipe.tau}

@@ -1,0 +1,8 @@
+# @package _global_
+# walker-rl's changes to the paper's TD3 learner, the default (docs/results.md has the
+# measurements behind them). The paper's schedules (schedule=paper_values|linear|cosine|paper,
+# and so experiment=paper_normal|paper_hardcore) pick learner=td3 instead.
+defaults:
+  - override /replay: lap   # replay prioritised by TD error, with LAP's Huber critic loss
+agent:
+  critic_layer_norm: true   # LayerNorm in the critics' hidden layers
