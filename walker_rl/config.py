@@ -41,20 +41,20 @@ class RecipeConfig:
 
     lr: float = 0.000526  # learning rate at the start ...
     lr_end: float = 0.00001  # ... and at the end of its schedule
-    tau: float = 0.25
-    tau_end: float = 0.05
-    sigma_a: float = 0.18
-    sigma_a_end: float = 0.05
-    sigma_t: float = 0.2
-    sigma_t_end: float = 0.2
-    batch_size: int = 100
+    tau: float = 0.25  # soft-update rate at the start ...
+    tau_end: float = 0.05  # ... and at the end
+    sigma_a: float = 0.18  # exploration noise std at the start ...
+    sigma_a_end: float = 0.05  # ... and at the end
+    sigma_t: float = 0.2  # target smoothing noise std at the start ...
+    sigma_t_end: float = 0.2  # ... and at the end
+    batch_size: int = 100  # batch size at the start ...
     batch_size_end: int = 512  # the table's "min" batch size of 512 is where it grows to
     batch_size_kind: str = "cosine"  # the paper: cosine on normal, linear on hardcore
-    min_reward: float = -8.0
-    min_reward_end: float = -100.0
+    min_reward: float = -8.0  # reward floor (env.min_reward) at the start ...
+    min_reward_end: float = -100.0  # ... and at the end (-100: no clipping left)
     horizon: int = 60  # t', episodes from the trigger to the end values (lr, batch size: 2 t')
     stall_reward: float = 60.0  # a clipped return above this starts the schedules
-    buffer_size: int = 1_500_000
+    buffer_size: int = 1_500_000  # replay.capacity of a scheduled run
 
     def __post_init__(self) -> None:
         # the same rules as the keys these values are copied into, so that a bad recipe value
@@ -109,7 +109,7 @@ class AgentConfig:
     # LayerNorm after every hidden Linear of the critics / of the actor (before the ReLU):
     # bounded features keep the actor from driving Q far off the data
     critic_layer_norm: bool = False
-    actor_layer_norm: bool = False
+    actor_layer_norm: bool = False  # the same for the actor
     # l2 (TD3's squared TD error) | huber (quadratic below 1, linear above: the loss that
     # LAP replay is paired with, so that prioritising by max(|delta|, 1) stays unbiased)
     critic_loss: str = "l2"
@@ -145,7 +145,7 @@ class ReplayConfig:
     # lap / fade_lap: an item's priority is max(|TD error|, priority_floor) ** priority_alpha
     # (LAP: floor 1, alpha 0.4; new and overwritten items get the largest priority seen)
     priority_alpha: float = 0.4
-    priority_floor: float = 1.0
+    priority_floor: float = 1.0  # see priority_alpha
 
     def __post_init__(self) -> None:
         _one_of("replay.sampler", self.sampler, SAMPLERS)
@@ -236,11 +236,11 @@ class CheckpointConfig:
 
 @dataclass
 class TrainConfig:
-    seed: int = 0
+    seed: int = 0  # Python, NumPy, torch; training episode k plays env seed seed + k
     device: str = "auto"  # auto (CUDA when present) | cpu | cuda | cuda:N
     threads: int = 1  # torch.set_num_threads; 1 lets runs share cores, 2 is faster alone
     total_frames: int = 2_000_000  # the run ends at whichever of these comes first
-    total_episodes: int | None = None
+    total_episodes: int | None = None  # null: no episode limit
     # env steps per collector batch; their updates follow each batch (one update per frame
     # at any value); 10 runs about 10% faster than 1 (docs/benchmarks.md)
     frames_per_batch: int = 10
@@ -321,12 +321,12 @@ class EvalConfig:
     seed: int = 1000  # episode i runs with seed + i
     env: str | None = None  # normal | hardcore; None: the terrain the agent was trained on
     video: bool = False  # record the first video_episodes episodes
-    video_episodes: int = 1
+    video_episodes: int = 1  # with video: how many of the first episodes to record
     video_format: str = "mp4"  # mp4 | gif
     video_fps: int = 50  # BipedalWalker runs at 50 steps per second
     wandb: bool = False  # also send the statistics and videos to a W&B run (group "eval")
-    device: str = "auto"
-    threads: int = 1
+    device: str = "auto"  # auto (CUDA when present) | cpu | cuda | cuda:N
+    threads: int = 1  # torch.set_num_threads
 
     def __post_init__(self) -> None:
         if not self.checkpoint:
