@@ -2,7 +2,7 @@
 # walker-rl's recipe, the default: the paper's final set-up and schedule mix (schedule=paper)
 # for the chosen env, with walker-rl's learner (conf/learner/walker.yaml) kept.
 defaults:
-  - paper
+  - paper@schedule
   - override /learner: walker
   - _self_
 
