@@ -4,6 +4,8 @@
 #   python train.py -m hparams_search=optuna
 #   python train.py -m hparams_search=optuna hydra.sweeper.n_trials=4 total_episodes=100 objective_episodes=50
 defaults:
+  - override /learner: td3      # the paper searched its initial, unscheduled TD3
+  - override /schedule: none
   - override /hydra/sweeper: optuna
   - override /hydra/sweeper/sampler: tpe
 
