@@ -1,5 +1,0 @@
-- seed=1
-- experiment=fade_random_init
-- total_episodes=100
-- target_avg10=300
-- progress=False

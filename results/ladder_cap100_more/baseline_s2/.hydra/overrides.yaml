@@ -1,5 +1,0 @@
-- seed=2
-- experiment=baseline
-- total_episodes=100
-- target_avg10=300
-- progress=False

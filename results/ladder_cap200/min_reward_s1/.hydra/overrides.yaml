@@ -1,5 +1,0 @@
-- seed=1
-- experiment=min_reward
-- total_episodes=200
-- target_avg10=300
-- progress=False

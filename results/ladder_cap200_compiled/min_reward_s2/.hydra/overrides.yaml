@@ -1,9 +1,0 @@
-- seed=2
-- experiment=min_reward
-- frames_per_batch=1
-- total_episodes=200
-- target_avg10=300
-- progress=False
-- threads=1
-- compile=True
-- checkpoint.save_buffer=True

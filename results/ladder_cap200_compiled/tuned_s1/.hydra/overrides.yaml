@@ -1,9 +1,0 @@
-- seed=1
-- experiment=tuned
-- frames_per_batch=1
-- total_episodes=200
-- target_avg10=300
-- progress=False
-- threads=1
-- compile=True
-- checkpoint.save_buffer=True

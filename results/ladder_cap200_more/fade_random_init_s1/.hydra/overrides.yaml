@@ -1,6 +1,0 @@
-- seed=1
-- experiment=fade_random_init
-- total_episodes=200
-- target_avg10=300
-- progress=False
-- threads=1

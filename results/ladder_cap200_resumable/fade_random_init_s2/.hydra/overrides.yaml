@@ -1,8 +1,0 @@
-- seed=2
-- experiment=fade_random_init
-- frames_per_batch=1
-- total_episodes=200
-- target_avg10=300
-- progress=False
-- threads=1
-- checkpoint.save_buffer=True

@@ -1,5 +1,0 @@
-- seed=2
-- experiment=fade_random_init
-- total_episodes=200
-- target_avg10=300
-- progress=False

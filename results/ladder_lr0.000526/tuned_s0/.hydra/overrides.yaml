@@ -1,7 +1,0 @@
-- seed=0
-- experiment=tuned
-- agent.lr=0.000526
-- total_episodes=200
-- target_avg10=300
-- progress=False
-- threads=1

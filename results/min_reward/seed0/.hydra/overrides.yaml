@@ -1,5 +1,0 @@
-- experiment=min_reward
-- seed=0
-- total_episodes=150
-- target_avg10=300
-- progress=false

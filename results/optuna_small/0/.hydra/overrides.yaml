@@ -1,6 +1,0 @@
-- agent.lr=0.002789186169243891
-- agent.tau=0.7180374727086953
-- hparams_search=optuna
-- total_episodes=30
-- objective_episodes=10
-- env.min_reward=-10

@@ -1,6 +1,0 @@
-- agent.lr=0.0030535405427510546
-- agent.tau=0.5494343511669278
-- hparams_search=optuna
-- total_episodes=30
-- objective_episodes=10
-- env.min_reward=-10

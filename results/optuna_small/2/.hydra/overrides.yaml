@@ -1,6 +1,0 @@
-- agent.lr=0.002175908516760633
-- agent.tau=0.6494351719359895
-- hparams_search=optuna
-- total_episodes=30
-- objective_episodes=10
-- env.min_reward=-10

@@ -1,6 +1,0 @@
-- agent.lr=0.002244177335187193
-- agent.tau=0.892855270774259
-- hparams_search=optuna
-- total_episodes=30
-- objective_episodes=10
-- env.min_reward=-10

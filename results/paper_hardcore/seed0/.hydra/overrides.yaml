@@ -1,3 +1,0 @@
-- experiment=paper_hardcore
-- seed=0
-- progress=false

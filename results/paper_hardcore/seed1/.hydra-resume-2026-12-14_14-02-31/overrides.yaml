@@ -1,4 +1,0 @@
-- resume=results/paper_hardcore/seed1
-- total_episodes=1000
-- progress=false
-- threads=1

@@ -1,4 +1,0 @@
-- experiment=paper_hardcore
-- seed=1
-- progress=false
-- checkpoint.save_buffer=true

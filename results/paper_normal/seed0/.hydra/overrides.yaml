@@ -1,5 +1,0 @@
-- experiment=paper_normal
-- seed=0
-- total_episodes=400
-- target_avg10=300
-- progress=false

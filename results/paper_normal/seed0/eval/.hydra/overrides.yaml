@@ -1,2 +1,0 @@
-- checkpoint=results/paper_normal/seed0
-- episodes=20

@@ -1,2 +1,0 @@
-- checkpoint=results/paper_normal/seed1
-- episodes=20

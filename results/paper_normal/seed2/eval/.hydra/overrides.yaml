@@ -1,2 +1,0 @@
-- checkpoint=results/paper_normal/seed2
-- episodes=20

@@ -1,2 +1,0 @@
-- checkpoint=results/paper_normal/seed3
-- episodes=20

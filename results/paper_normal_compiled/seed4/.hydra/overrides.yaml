@@ -1,7 +1,0 @@
-- experiment=paper_normal
-- seed=4
-- compile=true
-- total_episodes=400
-- target_avg10=300
-- progress=false
-- checkpoint.save_buffer=true

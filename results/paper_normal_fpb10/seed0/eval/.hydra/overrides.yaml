@@ -1,2 +1,0 @@
-- checkpoint=results/paper_normal_fpb10/seed0
-- episodes=20

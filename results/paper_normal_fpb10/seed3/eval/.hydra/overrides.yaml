@@ -1,2 +1,0 @@
-- checkpoint=results/paper_normal_fpb10/seed3
-- episodes=20

@@ -1,5 +1,0 @@
-- resume=results/paper_normal_fpb10/seed4
-- total_episodes=400
-- progress=false
-- threads=1
-- checkpoint.save_buffer=true

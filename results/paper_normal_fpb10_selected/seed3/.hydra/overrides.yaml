@@ -1,6 +1,0 @@
-- experiment=paper_normal
-- seed=3
-- total_episodes=400
-- target_avg10=300
-- progress=false
-- checkpoint.best_eval_episodes=5

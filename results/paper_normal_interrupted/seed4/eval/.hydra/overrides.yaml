@@ -1,2 +1,0 @@
-- checkpoint=results/paper_normal/seed4
-- episodes=20
