@@ -57,6 +57,20 @@ def wandb_history(run_dir: Path) -> list[dict]:
     return rows
 
 
+def wandb_config(run_dir: Path) -> dict:
+    """The config an offline run recorded, W&B's own ``_wandb`` entry left out."""
+    (path,) = run_dir.glob("wandb/offline-run-*/run-*.wandb")
+    config = {}
+    for record in wandb_records(path):
+        kind = record.WhichOneof("record_type")
+        items = record.run.config.update if kind == "run" else None
+        items = record.config.update if kind == "config" else items
+        for item in items or ():
+            config[item.key] = json.loads(item.value_json)
+    config.pop("_wandb", None)
+    return config
+
+
 def test_offline_wandb_run_holds_episodes_schedules_and_losses(tmp_path):
     env = {k: v for k, v in os.environ.items() if not k.startswith("WANDB_")}
     result = run_train(
@@ -86,6 +100,14 @@ def test_offline_wandb_run_holds_episodes_schedules_and_losses(tmp_path):
         assert key in episodes[0]
     assert len(updates) == UPDATES_IN_400_FRAMES // 50
     assert all(row["_step"] <= 400 for row in history)
+    # W&B's step is the frame count (no per-namespace step keys), and the config is the run's
+    with open(tmp_path / "episodes.csv") as file:
+        csv_frames = [int(line.split(",")[1]) for line in file.readlines()[1:]]
+    assert [row["_step"] for row in episodes] == csv_frames
+    assert not [key for row in history for key in row if key.endswith("/step")]
+    config = wandb_config(tmp_path)
+    assert config["env"]["terrain"] == "normal" and config["seed"] == 0
+    assert config["schedule"]["name"] == "linear"
 
 
 def test_wandb_failure_only_warns(tmp_path):

@@ -363,7 +363,7 @@ def buffer_holding(first: int, n: int = 20):
 
 def loaded(path, frames):
     """The first x of the buffer load_buffer restores for a checkpoint at ``frames``, or None."""
-    from walker_rl.training import load_buffer
+    from walker_rl.buffer_dump import load_buffer
 
     buffer = buffer_holding(0, 0)
     with warnings.catch_warnings():
@@ -374,7 +374,7 @@ def loaded(path, frames):
 
 def save_crashing_at_line(n, buffer, path, frames) -> bool:
     """Runs save_buffer, raising Crash before its n-th executed line; whether it crashed."""
-    from walker_rl.training import save_buffer
+    from walker_rl.buffer_dump import save_buffer
 
     codes = {save_buffer.__code__}
     codes |= {c for c in save_buffer.__code__.co_consts if isinstance(c, types.CodeType)}
@@ -400,7 +400,7 @@ def save_crashing_at_line(n, buffer, path, frames) -> bool:
 
 @pytest.mark.parametrize("same_frames", [False, True])
 def test_a_crash_at_any_line_of_save_buffer_leaves_the_last_complete_dump(same_frames, tmp_path):
-    from walker_rl.training import save_buffer
+    from walker_rl.buffer_dump import save_buffer
 
     old_frames, new_frames = (500, 500) if same_frames else (400, 500)
     states = []
@@ -425,7 +425,7 @@ def test_a_crash_at_any_line_of_save_buffer_leaves_the_last_complete_dump(same_f
 
 
 def test_load_buffer_finds_a_dump_left_by_each_interrupted_step(tmp_path):
-    from walker_rl.training import save_buffer
+    from walker_rl.buffer_dump import save_buffer
 
     checkpoints = tmp_path / "checkpoints"
     checkpoints.mkdir()
@@ -444,7 +444,7 @@ def test_load_buffer_finds_a_dump_left_by_each_interrupted_step(tmp_path):
     (tmp / "frames.txt").unlink()
     assert loaded(path, 500) is None and loaded(path, 400) == 100
     # a dump whose frames.txt names other frames than the checkpoint: not loaded, and a warning
-    from walker_rl.training import load_buffer
+    from walker_rl.buffer_dump import load_buffer
 
     with pytest.warns(UserWarning, match="saved at frame 400, the checkpoint at frame 500"):
         assert load_buffer(buffer_holding(0, 0), path, 500) is None

@@ -17,8 +17,9 @@ from walker_rl.config import CheckpointConfig
 from walker_rl.envs import make_env
 from walker_rl.evaluation import actor_from_checkpoint, run_episodes
 from walker_rl.networks import make_actor, xavier_reinit_
+from walker_rl.rng import seed_everything
 from walker_rl.selection import SELECTION_COLUMNS, SELECTION_SEED, BestActorSelector
-from walker_rl.training import seed_everything, train
+from walker_rl.training import train
 
 RUN = [*TINY, "total_frames=600", "frames_per_batch=1"]
 EPISODES = 3  # selection episodes per score in these tests

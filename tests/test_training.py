@@ -2,14 +2,18 @@
 
 import csv
 import json
+import random
 
+import numpy as np
 import pytest
+import torch
 import yaml
 from conftest import TINY, expected_updates, run_train
 from test_config import options
 
-from walker_rl.checkpoint import load_checkpoint
+from walker_rl.checkpoint import load_checkpoint, save_checkpoint
 from walker_rl.compose import compose_train_config
+from walker_rl.rng import rng_state, seed_everything, set_rng_state, training_rng_kept
 from walker_rl.run_log import EPISODE_COLUMNS
 from walker_rl.training import train
 
@@ -87,6 +91,49 @@ def test_same_seed_same_returns_and_another_seed_differs(tmp_path):
     assert len(first) >= 2
     assert first == again
     assert first != other
+
+
+def test_same_seed_same_episodes_csv_and_updates_csv(tmp_path):
+    """Every column but the timings, with best.pt scoring and the actor's re-draws in play."""
+    overrides = [
+        *TINY,
+        "total_frames=400",
+        "agent.random_init_episodes=2",
+        "checkpoint.best_eval_episodes=1",
+        "logger.update_every=25",
+    ]
+    timing = {"wall_time", "rss_mb"}
+    runs = []
+    for name in ("a", "b"):
+        train(compose_train_config(overrides), tmp_path / name)
+        rows = [{k: v for k, v in r.items() if k not in timing} for r in read_rows(tmp_path / name)]
+        runs.append((rows, (tmp_path / name / "updates.csv").read_text()))
+    (rows, updates), again = runs
+    assert len(rows) >= 2 and updates.count("\n") > 2
+    assert (rows, updates) == again
+
+
+def test_training_rng_kept_leaves_python_numpy_and_torch_draws_alone():
+    seed_everything(5)
+    expected = (random.random(), np.random.rand(), torch.rand(3))
+    seed_everything(5)
+    with training_rng_kept():
+        random.random(), np.random.rand(4), torch.randn(7), np.random.randn()
+    with pytest.raises(ValueError), training_rng_kept():  # restored when the body raises too
+        random.random(), np.random.rand(), torch.rand(2)
+        raise ValueError
+    assert (random.random(), np.random.rand()) == expected[:2]
+    assert torch.equal(torch.rand(3), expected[2])
+
+
+def test_rng_state_round_trips_through_a_checkpoint(tmp_path):
+    seed_everything(11)
+    save_checkpoint(tmp_path / "rng.pt", {"rng": rng_state()})
+    expected = (random.random(), np.random.rand(), torch.rand(3))
+    random.random(), np.random.rand(), torch.rand(3)
+    set_rng_state(load_checkpoint(tmp_path / "rng.pt")["rng"])
+    assert (random.random(), np.random.rand()) == expected[:2]
+    assert torch.equal(torch.rand(3), expected[2])
 
 
 def test_total_episodes_ends_the_run(tmp_path):

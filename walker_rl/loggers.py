@@ -2,7 +2,8 @@
 
 Every backend takes the same calls from the training loop: ``log_episode`` with one
 ``episodes.csv`` row, ``log_update`` with losses and Q estimates, at the run's frame count.
-Metric names are namespaced: ``train/``, ``schedule/``, ``time/``, ``loss/``.
+Metric names are namespaced: ``train/``, ``schedule/``, ``time/``, ``loss/``. W&B and
+TensorBoard go through TorchRL's loggers (``torchrl.record.loggers``); ``updates.csv`` is ours.
 """
 
 from __future__ import annotations
@@ -13,6 +14,9 @@ import sys
 import warnings
 from pathlib import Path
 from typing import Any, Protocol
+
+from torchrl.record.loggers import TensorboardLogger as TorchRLTensorboardLogger
+from torchrl.record.loggers import WandbLogger as TorchRLWandbLogger
 
 from walker_rl.config import WandbConfig
 
@@ -38,6 +42,8 @@ class NullLogger:
         return
 
 
+# Ours, not TorchRL's CSVLogger: that writes one headerless step,value file per metric, not
+# updates.csv's one row per update under named columns.
 class CsvLogger(NullLogger):
     """``logger=csv``: losses and Q estimates as rows of ``updates.csv``, flushed as written."""
 
@@ -75,12 +81,18 @@ def episode_metrics(row: dict[str, Any]) -> dict[str, float]:
     return metrics
 
 
+def update_metrics(metrics: dict[str, float]) -> dict[str, float]:
+    """Losses and Q estimates of one update as namespaced metrics."""
+    return {f"loss/{key}": value for key, value in metrics.items()}
+
+
 class WandbLogger:
     """``logger=wandb``: the resolved config, every episode and sampled updates to W&B.
 
-    Without a W&B login (no ``WANDB_API_KEY``, no netrc entry) it logs offline into the run
-    directory and says how to upload later with ``wandb sync``. A W&B failure at any point
-    only warns: training goes on, and the run's own files are untouched.
+    TorchRL's ``WandbLogger`` runs ``wandb.init`` and logs; this adds what it lacks: offline
+    logging without a W&B login (no ``WANDB_API_KEY``, no netrc entry), saying how to upload
+    later with ``wandb sync``, and a W&B failure at any point only warns: training goes on,
+    and the run's own files are untouched.
     """
 
     def __init__(
@@ -94,20 +106,23 @@ class WandbLogger:
         group: str,
         tags: list[str],
     ) -> None:
-        self._run = None
+        self._logger: TorchRLWandbLogger | None = None
         try:
             import wandb
 
             mode = mode or os.environ.get("WANDB_MODE") or ("online" if _logged_in() else "offline")
-            self._run = wandb.init(
+            self._logger = TorchRLWandbLogger(
+                name,
+                save_dir=str(run_dir),
                 project=os.environ.get("WANDB_PROJECT", project),
+                # its own package listing would replace the config's `env` (the terrain)
+                log_env_packages=False,
+                # mode, not its offline=True: that sets WANDB_MODE for the whole process
+                mode=mode,
                 entity=entity or os.environ.get("WANDB_ENTITY"),
-                name=name,
                 group=group,
                 tags=tags,
                 config=config,
-                dir=str(run_dir),
-                mode=mode,
                 settings=wandb.Settings(console="off", silent=True, init_timeout=60),
             )
             if mode == "offline":
@@ -124,13 +139,15 @@ class WandbLogger:
             f"W&B {what} failed ({type(error).__name__}: {error}); training goes on without W&B",
             stacklevel=3,
         )
-        self._run = None
+        self._logger = None
 
-    def _log(self, metrics: dict[str, float], frames: int) -> None:
-        if self._run is None:
+    def _log(self, metrics: dict[str, Any], frames: int | None) -> None:
+        if self._logger is None:
             return
         try:
-            self._run.log(metrics, step=frames)
+            # W&B's own step is the frame count: TorchRL's default adds a step key per
+            # namespace (train/step, loss/step, ...) to every row instead
+            self._logger.log_metrics(metrics, step=frames, override_global_step=True)
         except Exception as error:  # noqa: BLE001
             self._warn("log", error)
 
@@ -138,46 +155,42 @@ class WandbLogger:
         self._log(episode_metrics(row), frames)
 
     def log_update(self, metrics: dict[str, float], frames: int) -> None:
-        self._log({f"loss/{k}": v for k, v in metrics.items()}, frames)
+        self._log(update_metrics(metrics), frames)
 
     def log_eval(self, metrics: dict[str, float], videos: list[str]) -> None:
-        """An evaluation's statistics and its recorded videos (mp4 or gif files)."""
-        if self._run is None:
+        """An evaluation's statistics and its recorded videos (mp4 or gif files), in one row."""
+        if self._logger is None:
             return
         try:
             import wandb
 
+            # not TorchRL's log_video: it takes frames, not an encoded file, needs moviepy even
+            # so, and logs each video as a row of its own
             media = {f"eval/video_{i}": wandb.Video(path) for i, path in enumerate(videos)}
-            self._run.log({**{f"eval/{k}": v for k, v in metrics.items()}, **media})
         except Exception as error:  # noqa: BLE001
             self._warn("log", error)
+            return
+        self._log({**{f"eval/{k}": v for k, v in metrics.items()}, **media}, None)
 
     def close(self) -> None:
-        if self._run is not None:
+        if self._logger is not None:
             try:
-                self._run.finish()
+                self._logger.close()
             except Exception as error:  # noqa: BLE001
                 self._warn("finish", error)
 
 
-class TensorboardLogger:
+class TensorboardLogger(TorchRLTensorboardLogger):
     """``logger=tensorboard``: the same metrics as W&B, as TensorBoard scalars in ``RUN_DIR/tb``."""
 
     def __init__(self, log_dir: Path) -> None:
-        from torch.utils.tensorboard import SummaryWriter
-
-        self._writer = SummaryWriter(log_dir=str(log_dir))
+        super().__init__(exp_name=log_dir.name, log_dir=str(log_dir.parent))
 
     def log_episode(self, row: dict[str, Any], frames: int) -> None:
-        for key, value in episode_metrics(row).items():
-            self._writer.add_scalar(key, value, frames)
+        self.log_metrics(episode_metrics(row), step=frames)
 
     def log_update(self, metrics: dict[str, float], frames: int) -> None:
-        for key, value in metrics.items():
-            self._writer.add_scalar(f"loss/{key}", value, frames)
-
-    def close(self) -> None:
-        self._writer.close()
+        self.log_metrics(update_metrics(metrics), step=frames)
 
 
 def _logged_in() -> bool:

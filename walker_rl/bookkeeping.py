@@ -1,0 +1,272 @@
+"""What a training run does besides learning: the jobs at the end of each episode and run.
+
+``train`` hands every finished episode to ``Bookkeeping.episode_ended``, which does these
+jobs in this order, one method each: the ``episodes.csv`` row and its live metrics, the
+schedule hook (trigger, schedules -> knobs), ``best.pt``'s choice, the first-300 record, the
+actor's Xavier re-initialisation while ``random_init_episodes`` last (after ``best.pt``'s
+choice, so ``best.pt`` never holds a freshly drawn actor), ``last.pt``, ``summary.json`` and
+the progress bar. ``run_ended`` makes the final save, however the loop ended.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.envs import EnvBase
+from tqdm import tqdm
+
+from walker_rl.agent import TD3Agent
+from walker_rl.buffer_dump import save_buffer
+from walker_rl.checkpoint import save_checkpoint
+from walker_rl.config import TrainConfig
+from walker_rl.envs import CLIPPED_RETURN, FALL_REWARD, RAW_RETURN, RAW_REWARD
+from walker_rl.knobs import read_knobs
+from walker_rl.loggers import make_logger
+from walker_rl.networks import xavier_reinit_
+from walker_rl.rng import rng_state, training_rng_kept
+from walker_rl.run_log import (
+    SOLVED_RETURN,
+    CsvLog,
+    EpisodeTracker,
+    Summary,
+    mean_of_last_returns,
+    resident_memory_mb,
+    write_summary,
+)
+from walker_rl.schedules import ScheduleHook
+from walker_rl.selection import BestActorSelector
+from walker_rl.transforms import MinRewardClip
+
+
+@dataclass(frozen=True)
+class FinishedEpisode:
+    raw_return: float
+    clipped_return: float
+    length: int
+    fell: bool
+    frames: int  # env steps taken by the end of the episode, its own included
+
+
+def finished_episodes(batch: TensorDictBase, frames: int) -> list[FinishedEpisode]:
+    """The episodes that end inside a collector batch, in order; ``frames`` counts the batch."""
+    nxt = batch["next"]
+    ends = nxt["done"].reshape(-1).nonzero().reshape(-1).tolist()
+    if not ends:
+        return []
+    raw_returns = nxt[RAW_RETURN].reshape(-1)
+    clipped_returns = nxt[CLIPPED_RETURN].reshape(-1)
+    lengths = nxt["step_count"].reshape(-1)
+    fell = nxt["terminated"].reshape(-1) & (nxt[RAW_REWARD].reshape(-1) <= FALL_REWARD)
+    first = frames - batch.numel()
+    return [
+        FinishedEpisode(
+            raw_return=float(raw_returns[i]),
+            clipped_return=float(clipped_returns[i]),
+            length=int(lengths[i]),
+            fell=bool(fell[i]),
+            frames=first + i + 1,
+        )
+        for i in ends
+    ]
+
+
+def parameters_finite(agent: TD3Agent) -> bool:
+    return all(bool(torch.isfinite(p).all()) for p in agent.loss.parameters())
+
+
+class Bookkeeping:
+    """The records of one run in ``run_dir``: its logs, checkpoints, summary and progress bar.
+
+    ``frames`` is where the run starts (0, or a resumed checkpoint's frame count).
+    """
+
+    def __init__(
+        self,
+        cfg: TrainConfig,
+        run_dir: Path,
+        env: EnvBase,
+        agent: TD3Agent,
+        clip: MinRewardClip,
+        buffer,
+        schedule: ScheduleHook,
+        summary: Summary,
+        tracker: EpisodeTracker,
+        frames: int,
+    ) -> None:
+        self.cfg, self.run_dir, self.checkpoints = cfg, run_dir, run_dir / "checkpoints"
+        self.agent, self.clip, self.buffer, self.schedule = agent, clip, buffer, schedule
+        self.summary, self.tracker = summary, tracker
+        self.observation_size = env.observation_spec["observation"].shape[-1]
+        self.action_size = env.action_spec.shape[-1]
+        self.bytes_per_transition: int | None = None
+        self.update_rows: list[dict[str, float]] = []
+        self.episode_log = CsvLog(run_dir / "episodes.csv")
+        self.selector = BestActorSelector(
+            cfg.env.terrain,
+            cfg.checkpoint.best_eval_episodes,
+            run_dir / "evaluations.csv",
+            best_score=summary.best_score,
+        )
+        self.config_dict = asdict(cfg)
+        self.metrics = make_logger(cfg.logger.backend, run_dir, cfg.wandb, self.config_dict)
+        self.start = time.perf_counter() - summary.wall_time
+        self.progress = tqdm(
+            total=cfg.total_frames,
+            initial=frames,
+            unit="frame",
+            disable=not cfg.progress,
+            mininterval=1,
+        )
+
+    def checkpoint_state(self, frames: int, update_credit: float) -> dict:
+        """What ``last.pt`` and ``best.pt`` hold: everything a resume continues from."""
+        return {
+            "config": self.config_dict,
+            "observation_size": self.observation_size,
+            "action_size": self.action_size,
+            "agent": self.agent.state_dict(),
+            "schedule": self.schedule.state_dict(),
+            "knobs": read_knobs(self.agent, self.clip),
+            "summary": asdict(self.summary),
+            "progress": {
+                "frames": frames,
+                "update_credit": update_credit,
+                "recent_returns": list(self.tracker.last100),
+            },
+            "rng": rng_state(),
+        }
+
+    def stored(self, transitions: TensorDictBase) -> None:
+        """A collector batch went into the replay buffer."""
+        if self.bytes_per_transition is None:
+            self.bytes_per_transition = transitions[0].bytes()
+        self.progress.update(transitions.numel())
+
+    def updated(self, losses: dict[str, torch.Tensor]) -> None:
+        """After each TD3 update: every ``logger.update_every``-th one's losses are kept."""
+        if self.agent.num_updates % self.cfg.logger.update_every == 0:
+            values = {k: float(v) for k, v in losses.items()}
+            self.update_rows.append({"update": self.agent.num_updates, **values})
+
+    def batch_ended(self, frames: int) -> None:
+        """The batch's kept updates go to the live metrics, after the batch's episodes (which
+        end at earlier frames): W&B drops a row whose step is below one already logged."""
+        for row in self.update_rows:
+            self.metrics.log_update(row, frames)
+        self.update_rows = []
+
+    def episode_ended(self, episode: FinishedEpisode, frames: int, update_credit: float) -> None:
+        """Every end-of-episode job, in order; ``frames`` and ``update_credit`` are the loop's."""
+        self.summary.episodes += 1
+        n = self.summary.episodes
+        avg10, avg100 = self.tracker.add(episode.raw_return)
+        wall_time = time.perf_counter() - self.start
+        self.write_row(n, episode, avg10, avg100, wall_time)
+        self.step_schedule(n, episode.clipped_return)
+        self.summary.record_progress(frames, self.agent.num_updates, wall_time)
+        self.choose_best(n, episode.frames, avg10, frames, update_credit)
+        self.note_solved(n, episode.frames, avg10, wall_time)
+        self.reinit_actor(n)  # after best.pt's choice, so best.pt never holds a fresh draw
+        self.save_last(n, frames, update_credit)
+        write_summary(self.run_dir / "summary.json", self.summary)
+        self.show(n, episode.raw_return, avg10)
+
+    def write_row(
+        self, n: int, episode: FinishedEpisode, avg10: float, avg100: float, wall_time: float
+    ) -> None:
+        """The ``episodes.csv`` row, with the schedule's values in force during the episode."""
+        row = {
+            "episode": n,
+            "frames": episode.frames,
+            "return": episode.raw_return,
+            "clipped_return": episode.clipped_return,
+            "length": episode.length,
+            "fell": episode.fell,
+            "avg10": avg10,
+            "avg100": avg100,
+            "wall_time": wall_time,
+            "rss_mb": resident_memory_mb(),
+            "buffer_mb": len(self.buffer) * self.bytes_per_transition / 1e6,
+            "schedule_t": self.schedule.trigger.t(n - 1),
+            **read_knobs(self.agent, self.clip),
+        }
+        self.episode_log.write(row)
+        self.metrics.log_episode(row, episode.frames)
+
+    def step_schedule(self, n: int, clipped_return: float) -> None:
+        """The trigger sees the clipped return; the schedules set the next episode's knobs."""
+        self.schedule.on_episode_end(n, clipped_return)
+        self.summary.trigger_episode = self.schedule.trigger.fired_at
+
+    def choose_best(
+        self, n: int, episode_frames: int, avg10: float, frames: int, update_credit: float
+    ) -> None:
+        """At a new best 10-episode average, ``best.pt`` takes this state if the selector keeps
+        it (scored by noise-free episodes with ``checkpoint.best_eval_episodes``)."""
+        summary = self.summary
+        if summary.best_avg10 is None or avg10 > summary.best_avg10:
+            summary.best_avg10 = avg10
+            with training_rng_kept():  # so scoring leaves training as it was
+                kept = self.selector.keep(self.agent.actor, n, episode_frames, avg10)
+            if kept:
+                summary.best_score, summary.best_episode = self.selector.best_score, n
+                save_checkpoint(
+                    self.checkpoints / "best.pt", self.checkpoint_state(frames, update_credit)
+                )
+
+    def note_solved(self, n: int, episode_frames: int, avg10: float, wall_time: float) -> None:
+        """The first episode whose 10-episode average reaches 300, and when."""
+        if self.summary.first_episode_avg10_300 is None and avg10 >= SOLVED_RETURN:
+            self.summary.first_episode_avg10_300 = n
+            self.summary.frames_to_avg10_300 = episode_frames
+            self.summary.seconds_to_avg10_300 = wall_time
+
+    def reinit_actor(self, n: int) -> None:
+        """While ``random_init_episodes`` last, the next episode is played by a new actor."""
+        if n < self.cfg.agent.random_init_episodes:
+            xavier_reinit_(self.agent.actor)
+
+    def save_last(self, n: int, frames: int, update_credit: float) -> None:
+        """``last.pt`` every ``checkpoint.every_episodes`` episodes."""
+        if n % self.cfg.checkpoint.every_episodes == 0:
+            save_checkpoint(
+                self.checkpoints / "last.pt", self.checkpoint_state(frames, update_credit)
+            )
+
+    def show(self, n: int, raw_return: float, avg10: float) -> None:
+        self.progress.set_postfix(
+            ep=n,
+            ret=f"{raw_return:.0f}",
+            avg10=f"{avg10:.0f}",
+            fps=f"{self.summary.fps:.0f}",
+            refresh=False,
+        )
+
+    def run_ended(self, frames: int, update_credit: float) -> None:
+        """The final save, however the loop ended: a status still ``running`` means it failed.
+
+        ``last.pt`` (and the buffer dump) are written only from finite weights, so after a NaN
+        they keep the last finite ones.
+        """
+        summary = self.summary
+        summary.record_progress(frames, self.agent.num_updates, time.perf_counter() - self.start)
+        if summary.status == "running":
+            summary.status = "failed"
+        self.episode_log.close()
+        self.selector.close()
+        summary.objective = mean_of_last_returns(
+            self.run_dir / "episodes.csv", self.cfg.objective_episodes
+        )
+        if parameters_finite(self.agent):
+            save_checkpoint(
+                self.checkpoints / "last.pt", self.checkpoint_state(frames, update_credit)
+            )
+        if self.cfg.checkpoint.save_buffer and parameters_finite(self.agent):
+            save_buffer(self.buffer, self.checkpoints / "buffer", frames)
+        write_summary(self.run_dir / "summary.json", summary)
+        self.progress.close()
+        self.metrics.close()
