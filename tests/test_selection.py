@@ -192,6 +192,7 @@ RANDOM_INIT = [
     "checkpoint.best_eval_episodes=1",
     "total_episodes=1",
     "total_frames=5000",
+    "agent.learning_starts=2000",  # no update before episode 1 ends (it has at most 1600 steps)
 ]
 
 

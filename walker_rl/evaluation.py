@@ -96,7 +96,7 @@ def run_episodes(
         recording = i < record
         env = rendering if recording else plain
         observation, _ = env.reset(seed=int(seed))
-        frames = [env.render()] if recording else []
+        frames: list[np.ndarray] = []  # one per step, after it
         episode_return, length = 0.0, 0
         while True:
             action = policy(torch.as_tensor(observation, device=device)).cpu().numpy()
