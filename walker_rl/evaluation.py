@@ -104,6 +104,7 @@ def run_episodes(
             episode_return += float(reward)
             length += 1
             if recording:
+                # not TorchRL's VideoRecorder: it needs a TorchRL env and torchcodec for mp4
                 frames.append(env.render())
             if terminated or truncated or length >= MAX_STEPS:
                 break
