@@ -102,7 +102,8 @@ def _eval_of(run: Path) -> dict | None:
 def variant_table(variants: dict[str, Sequence[Path]], cap: int) -> str:
     """One row per variant (label -> its runs): seeds at 300, episodes, frames and minutes
     to a 10-episode average of 300 (median, IQM and its bootstrap 95% interval; a run that
-    did not reach 300 counts as ``cap`` episodes, and its frames and minutes as its last),
+    did not reach 300 counts as ``cap`` episodes, and its frames and minutes as its last;
+    one stopped before the cap is counted so too, and flagged),
     and the ``eval.py`` scores of the runs' best.pt (mean of means, worst run, falls)."""
     lines = [
         "| variant | reached 300 | episodes: median, IQM [95% CI] | frames: median, IQM "
@@ -112,6 +113,9 @@ def variant_table(variants: dict[str, Sequence[Path]], cap: int) -> str:
     for label, runs in variants.items():
         rows = run_rows(runs)
         reached = [r for r in rows if r["first_episode_avg10_300"]]
+        short = sum(
+            1 for r in rows if not r["first_episode_avg10_300"] and r["episodes"] < cap
+        )  # stopped (or still running) before the cap without reaching 300
         episodes = [r["first_episode_avg10_300"] or cap for r in rows]
         frames = [r["frames_to_avg10_300"] or r["frames"] for r in rows]
         seconds = [r["seconds_to_avg10_300"] or r["wall_time"] for r in rows]
@@ -126,7 +130,8 @@ def variant_table(variants: dict[str, Sequence[Path]], cap: int) -> str:
         else:
             scored = fell = "-"
         lines.append(
-            f"| {label} | {len(reached)} of {len(rows)} "
+            f"| {label} | {len(reached)} of {len(rows)}"
+            f"{f' ({short} stopped before the cap)' if short else ''} "
             f"| {statistics.median(episodes):g}, {interquartile_mean(episodes):.1f} "
             f"[{low:.1f}, {high:.1f}] "
             f"| {statistics.median(frames):g}, {interquartile_mean(frames):.0f} "

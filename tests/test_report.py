@@ -1,0 +1,38 @@
+"""The variant table: medians, IQM with a bootstrap interval, censored runs, best.pt scores."""
+
+import pytest
+from conftest import ROOT
+
+from walker_rl.plot import find_runs
+from walker_rl.report import bootstrap_interval, interquartile_mean, main, variant_table
+
+CONTROL = ROOT / "results" / "paper_normal_fpb10"
+
+
+def test_the_control_set_reads_as_its_logs_say():
+    table = variant_table({"control": find_runs([CONTROL])}, cap=200)
+    row = table.splitlines()[-1]
+    # first episodes at 300 of its five seeds: 199, 60, 102, 116, 283
+    assert "| control | 5 of 5 |" in row
+    assert "| 116, 136.7 [" in row
+    assert "23 / 100" in row  # falls over the five best.pt evaluations of 20 episodes
+
+
+def test_a_run_short_of_the_cap_is_counted_at_the_cap_and_flagged():
+    runs = find_runs([ROOT / "results" / "paper_normal"])  # seed 4 stopped at 169 below 300
+    row = variant_table({"fpb1": runs}, cap=400).splitlines()[-1]
+    assert "4 of 5 (1 stopped before the cap)" in row
+    assert row.split("|")[3].strip().startswith("150, ")  # 107, 122, 150, 169, 400
+
+
+@pytest.mark.parametrize("values", [[1, 2, 3, 4], [5, 5, 5, 5, 5], [3, 100, 7, 1, 9, 2]])
+def test_the_bootstrap_interval_holds_the_statistic(values):
+    low, high = bootstrap_interval(values)
+    assert low <= interquartile_mean(values) <= high
+    assert (low, high) == bootstrap_interval(values)  # fixed seed: the table reprints
+
+
+def test_compare_from_the_command_line(capsys):
+    assert main(["--compare", str(CONTROL)]) == 0
+    assert "5 of 5" in capsys.readouterr().out
+    assert main(["--compare", str(ROOT / "no_such_dir")]) == 2
