@@ -55,8 +55,28 @@ def test_every_experiment_composes(experiment):
     assert cfg.experiment == experiment
 
 
-def test_defaults_are_the_papers_initial_hyperparameters():
+def test_the_default_is_the_walker_recipe_on_the_papers_final_set_up():
     cfg = compose_train_config()
+    paper = compose_train_config(["experiment=paper_normal"])
+    assert (cfg.schedule.name, cfg.replay.sampler, cfg.agent.critic_loss) == (
+        "walker",
+        "lap",
+        "huber",
+    )
+    assert cfg.agent.critic_layer_norm and not paper.agent.critic_layer_norm
+    assert cfg.checkpoint.best_eval_episodes == 5
+    # everything else is the paper's final normal set-up, schedules included
+    assert cfg.schedule.active() == paper.schedule.active()
+    assert (cfg.agent.lr, cfg.agent.tau, cfg.agent.sigma_a, cfg.replay.capacity) == (
+        paper.agent.lr,
+        paper.agent.tau,
+        paper.agent.sigma_a,
+        paper.replay.capacity,
+    )
+
+
+def test_baseline_is_the_papers_initial_hyperparameters():
+    cfg = compose_train_config(["experiment=baseline"])
     a = cfg.agent
     assert (a.lr, a.tau, a.gamma, a.sigma_a, a.sigma_t, a.batch_size) == (
         3e-4,
