@@ -313,6 +313,8 @@ RUN = [
     "total_frames=5000",
     "agent.batch_size=32",  # updates start at frame 50, before the split run stops
     "replay.capacity=120",  # the three episodes write more: the storage wraps
+    "learner=td3",  # plain critics: the runs these assertions were written on
+    "schedule=none",  # the paper's batch sizes (up to 512) would not fit in 120
     "checkpoint.save_buffer=true",
     "checkpoint.best_eval_episodes=0",
 ]
