@@ -60,9 +60,13 @@ class FadeSampler(Sampler):
     def add(self, index: int) -> None:
         self._newest = int(index)
 
+    def fade_weight(self, ranks: torch.Tensor, n: int) -> torch.Tensor:
+        """``tanh(fade * (rank / n) ** 2)`` for age ranks 1..n (1 = oldest)."""
+        return torch.tanh(self.fade * (ranks / n) ** 2)
+
     def age_rank_probabilities(self, n: int) -> torch.Tensor:
         """The probability of each age rank 1..n, oldest first (for tests and plots)."""
-        weights = torch.tanh(self.fade * (torch.arange(1, n + 1, dtype=torch.float64) / n) ** 2)
+        weights = self.fade_weight(torch.arange(1, n + 1, dtype=torch.float64), n)
         return weights / weights.sum()
 
     def _draw_age_ranks(self, n: int, batch_size: int) -> torch.Tensor:
@@ -72,7 +76,7 @@ class FadeSampler(Sampler):
         missing = batch_size
         while missing > 0:
             candidates = torch.randint(1, n + 1, (3 * missing + 8,), generator=self._rng)
-            weights = torch.tanh(self.fade * (candidates / n) ** 2)
+            weights = self.fade_weight(candidates, n)
             accepted = candidates[
                 torch.rand(candidates.shape, generator=self._rng) * top_weight < weights
             ]
@@ -208,7 +212,7 @@ class PrioritizedFadeSampler(FadeSampler):
         weights = torch.zeros(self.priority.numel(), dtype=torch.float64)
         weights[slots] = self.priority[slots].double()
         if self.fade is not None:
-            weights[slots] *= torch.tanh(self.fade * (ranks.double() / n) ** 2)
+            weights[slots] *= self.fade_weight(ranks.double(), n)
         return weights / weights.sum()
 
     def sample(self, storage: Storage, batch_size: int) -> tuple[torch.Tensor, dict]:
@@ -225,7 +229,7 @@ class PrioritizedFadeSampler(FadeSampler):
             index = self._storage_index(ranks, n, capacity)
             weights = self.priority[index]
             if self.fade is not None:
-                weights = weights * torch.tanh(self.fade * (ranks / n) ** 2)
+                weights = weights * self.fade_weight(ranks, n)
             accepted = index[torch.rand(count, generator=self._rng) * top < weights]
             self._acceptance = 0.9 * self._acceptance + 0.1 * max(accepted.numel() / count, 1e-3)
             drawn.append(accepted[:missing])
