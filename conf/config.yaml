@@ -7,6 +7,7 @@ defaults:
   - replay: uniform
   - env: normal          # normal | hardcore (hardcore also picks replay=fade, as the paper)
   - learner: walker      # walker | td3 (the paper's schedules pick td3)
+  - agent: td3           # td3 | fork (TD3-FORK's forward-looking actor, agent.fork.*)
   - schedule: walker     # walker | none | paper_values | linear | cosine | paper
   - logger: csv          # csv | none | wandb | tensorboard
   - experiment: null     # a file of conf/experiment/, e.g. experiment=paper_normal

@@ -231,6 +231,14 @@ TRAIN_OUT_OF_RANGE = {
     "agent.learning_starts": ["-1", "2000000"],
     "agent.random_init_episodes": ["-1"],
     "agent.critic_loss": ["l1"],
+    "agent.kind": ["sac"],
+    "agent.fork.system_hidden_sizes": ["[]", "[0]"],
+    "agent.fork.reward_hidden_sizes": ["[]", "[-1]"],
+    "agent.fork.model_lr": ["0", "nan"],
+    "agent.fork.horizon": ["0"],
+    "agent.fork.weight": ["-0.1", "inf"],
+    "agent.fork.weight_return": ["0"],
+    "agent.fork.model_error_threshold": ["0"],
     "replay.sampler": ["lifo"],
     "replay.capacity": ["0"],
     "replay.fade": ["0"],
@@ -255,7 +263,7 @@ TRAIN_OUT_OF_RANGE = {
     "objective_episodes": ["0"],
     "experiment": ["paper"],  # a config group: any name but its files is out of range
     # groups of keys (config groups or nested dataclasses): only a wrong type applies
-    **{group: [] for group in ("env", "env.recipe", "agent", "replay", "schedule")},
+    **{group: [] for group in ("env", "env.recipe", "agent", "agent.fork", "replay", "schedule")},
     **{group: [] for group in ("logger", "wandb", "checkpoint")},
     **{f"schedule.{p}": [] for p in SCHEDULED_PARAMS},
 }
@@ -265,6 +273,7 @@ TRAIN_FREE = {
     "progress",
     "agent.critic_layer_norm",
     "agent.actor_layer_norm",
+    "agent.fork.adaptive_weight",
     "schedule.name",
     "wandb.project",
     "wandb.entity",

@@ -1,7 +1,8 @@
 """The TD3 parts together: networks, TorchRL's TD3Loss and SoftUpdate, Adam, exploration noise.
 
 The loss and the target updater are walker_rl's subclasses of TorchRL's (``losses.py``,
-``target_update.py``): the same numbers, less work per update.
+``target_update.py``): the same numbers, less work per update. ``ForkAgent`` is TD3 with
+FORK's forward-looking actor (``fork.py``); ``make_agent`` builds the one ``agent.kind`` names.
 """
 
 from __future__ import annotations
@@ -15,6 +16,12 @@ from torchrl.objectives import ValueEstimators
 
 from walker_rl.compiling import compile_loss
 from walker_rl.config import DEFAULT_COMPILE_BACKEND, AgentConfig
+from walker_rl.fork import (
+    ForkTD3Loss,
+    adaptive_fork_weight,
+    make_reward_network,
+    make_system_network,
+)
 from walker_rl.losses import FirstCriticTD3Loss
 from walker_rl.networks import make_actor, make_critic
 from walker_rl.target_update import make_soft_update
@@ -46,6 +53,11 @@ class TD3Agent:
         ['loss_qvalue', 'q_mean']
     """
 
+    # what update() may return, in updates.csv's column order
+    METRICS: tuple[str, ...] = ("loss_qvalue", "q_mean", "loss_actor")
+    # entries of the actor loss's info that update() returns with loss_actor
+    _ACTOR_METRICS: tuple[str, ...] = ()
+
     def __init__(
         self,
         observation_size: int,
@@ -58,7 +70,8 @@ class TD3Agent:
     ) -> None:
         self.hp = hp
         self.device = torch.device(device)
-        action_size = action_spec.shape[-1]
+        self.observation_size = observation_size
+        self.action_size = action_size = action_spec.shape[-1]
         self.actor: TensorDictModule = make_actor(
             observation_size,
             action_size,
@@ -73,7 +86,7 @@ class TD3Agent:
             device=self.device,
             layer_norm=hp.critic_layer_norm,
         )
-        self.loss = FirstCriticTD3Loss(
+        self.loss = self._make_loss(
             actor_network=self.actor,
             qvalue_network=critic,
             action_spec=action_spec,
@@ -117,8 +130,12 @@ class TD3Agent:
             self._value_loss = compile_loss(self._value_loss, compile_backend)
             self._actor_loss = compile_loss(self._actor_loss, compile_backend)
 
+    def _make_loss(self, **td3_arguments) -> FirstCriticTD3Loss:
+        return FirstCriticTD3Loss(**td3_arguments)
+
     @property
     def optimizers(self) -> tuple[torch.optim.Optimizer, torch.optim.Optimizer]:
+        """The optimisers that ``agent.lr`` and its schedule set: the actor's and the critics'."""
         return self.actor_optimizer, self.critic_optimizer
 
     def update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
@@ -141,14 +158,23 @@ class TD3Agent:
         self.num_updates += 1
         q_mean = info["pred_value"][..., :rows].mean()  # padding rows, if any, come last
         metrics = {"loss_qvalue": loss_qvalue.detach(), "q_mean": q_mean}
+        metrics.update(self._step_beside_critics(batch))
         if self.num_updates % self.hp.policy_delay == 0:
-            loss_actor, _ = self._actor_loss(batch)
+            loss_actor, info = self._actor_loss(batch)
             self.actor_optimizer.zero_grad(set_to_none=True)
             loss_actor.backward()
             self.actor_optimizer.step()
             self.target_updater.step()
             metrics["loss_actor"] = loss_actor.detach()
+            metrics.update({name: info[name] for name in self._ACTOR_METRICS})
         return metrics
+
+    def _step_beside_critics(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
+        """What else learns from every batch, after the critics and before the actor."""
+        return {}
+
+    def episode_ended(self, average_return: float) -> None:
+        """Called after each episode with the mean raw return of the last 100 episodes."""
 
     def state_dict(self) -> dict:
         """Networks (online and target), optimisers and counters: all tensors and numbers."""
@@ -164,6 +190,106 @@ class TD3Agent:
         self.actor_optimizer.load_state_dict(state["actor_optimizer"])
         self.critic_optimizer.load_state_dict(state["critic_optimizer"])
         self.num_updates = int(state["num_updates"])
+
+
+class ForkAgent(TD3Agent):
+    """TD3 with FORK's forward-looking actor (``walker_rl.fork``), configured by ``hp.fork``.
+
+    Each update trains the critics, then the system and reward networks on the same batch
+    (one fused Adam over both, at the fixed ``hp.fork.model_lr``), then, every
+    ``policy_delay`` updates, the actor on ``ForkTD3Loss.actor_loss``. With
+    ``hp.fork.adaptive_weight`` the FORK weight follows ``adaptive_fork_weight`` of the
+    last 100 episodes' mean return. Everything else (exploration, targets, knobs, compile,
+    checkpoints) is ``TD3Agent``'s; the checkpoint also holds the model networks (in the
+    loss), the weight, the observation range and the model optimiser.
+
+    Examples:
+        >>> from walker_rl.config import ForkConfig
+        >>> from walker_rl.envs import make_env
+        >>> env = make_env("normal", seed=0)
+        >>> hp = AgentConfig(kind="fork", hidden_sizes=[64, 64], policy_delay=1,
+        ...                  fork=ForkConfig(system_hidden_sizes=[32], reward_hidden_sizes=[32]))
+        >>> agent = ForkAgent(env.observation_spec["observation"].shape[-1], env.action_spec, hp)
+        >>> rollout = env.rollout(10, agent.exploration_policy).detach()  # as a collector's
+        >>> losses = agent.update(rollout)
+        >>> sorted(losses)  # doctest: +NORMALIZE_WHITESPACE
+        ['fork_weight', 'loss_actor', 'loss_fork', 'loss_qvalue', 'loss_reward',
+         'loss_system', 'q_mean']
+    """
+
+    METRICS = (*TD3Agent.METRICS, "loss_system", "loss_reward", "loss_fork", "fork_weight")
+    _ACTOR_METRICS = ("loss_fork", "fork_weight")
+
+    def __init__(
+        self,
+        observation_size: int,
+        action_spec: TensorSpec,
+        hp: AgentConfig,
+        device: str | torch.device = "cpu",
+        compile: bool = False,
+        compile_backend: str = DEFAULT_COMPILE_BACKEND,
+        compile_batch_step: int = 32,
+    ) -> None:
+        super().__init__(
+            observation_size,
+            action_spec,
+            hp,
+            device=device,
+            compile=compile,
+            compile_backend=compile_backend,
+            compile_batch_step=compile_batch_step,
+        )
+        model_parameters = [
+            *self.loss.system_network_params.values(True, True),
+            *self.loss.reward_network_params.values(True, True),
+        ]
+        self.model_optimizer = torch.optim.Adam(model_parameters, lr=hp.fork.model_lr, fused=True)
+        self._model_loss = self.loss.model_loss
+        if compile:
+            self._model_loss = compile_loss(self._model_loss, compile_backend)
+
+    def _make_loss(self, **td3_arguments) -> ForkTD3Loss:
+        fork = self.hp.fork
+        sizes = (self.observation_size, self.action_size)
+        return ForkTD3Loss(
+            system_network=make_system_network(*sizes, fork.system_hidden_sizes, self.device),
+            reward_network=make_reward_network(*sizes, fork.reward_hidden_sizes, self.device),
+            horizon=fork.horizon,
+            weight=fork.weight,
+            model_error_threshold=fork.model_error_threshold,
+            **td3_arguments,
+        )
+
+    def _step_beside_critics(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
+        loss_model, info = self._model_loss(batch)
+        self.model_optimizer.zero_grad(set_to_none=True)
+        loss_model.backward()
+        self.model_optimizer.step()
+        return {name: value.detach() for name, value in info.items()}
+
+    def episode_ended(self, average_return: float) -> None:
+        fork = self.hp.fork
+        if fork.adaptive_weight:
+            self.loss.fork_weight.fill_(
+                adaptive_fork_weight(fork.weight, average_return, fork.weight_return)
+            )
+
+    def state_dict(self) -> dict:
+        return {**super().state_dict(), "model_optimizer": self.model_optimizer.state_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        super().load_state_dict(state)
+        self.model_optimizer.load_state_dict(state["model_optimizer"])
+
+
+AGENTS: dict[str, type[TD3Agent]] = {"td3": TD3Agent, "fork": ForkAgent}
+
+
+def make_agent(
+    observation_size: int, action_spec: TensorSpec, hp: AgentConfig, **options
+) -> TD3Agent:
+    """The agent ``hp.kind`` names (``td3`` or ``fork``); ``options`` as for ``TD3Agent``."""
+    return AGENTS[hp.kind](observation_size, action_spec, hp, **options)
 
 
 def pad_batch(batch: TensorDictBase, size: int) -> TensorDictBase:

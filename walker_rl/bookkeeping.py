@@ -112,7 +112,9 @@ class Bookkeeping:
             best_score=summary.best_score,
         )
         self.config_dict = asdict(cfg)
-        self.metrics = make_logger(cfg.logger.backend, run_dir, cfg.wandb, self.config_dict)
+        self.metrics = make_logger(
+            cfg.logger.backend, run_dir, cfg.wandb, self.config_dict, agent.METRICS
+        )
         self.start = time.perf_counter() - summary.wall_time
         self.progress = tqdm(
             total=cfg.total_frames,
@@ -167,6 +169,7 @@ class Bookkeeping:
         wall_time = time.perf_counter() - self.start
         self.write_row(n, episode, avg10, avg100, wall_time)
         self.step_schedule(n, episode.clipped_return)
+        self.agent.episode_ended(avg100)  # FORK's adaptive weight
         self.summary.record_progress(frames, self.agent.num_updates, wall_time)
         self.choose_best(n, episode.frames, avg10, frames, update_credit)
         self.note_solved(n, episode.frames, avg10, wall_time)

@@ -19,6 +19,7 @@ TERRAINS = ("normal", "hardcore")
 SAMPLERS = ("uniform", "fade", "lap", "fade_lap")
 PRIORITISED_SAMPLERS = ("lap", "fade_lap")
 CRITIC_LOSSES = ("l2", "huber")
+AGENT_KINDS = ("td3", "fork")
 SCHEDULE_KINDS = ("constant", "linear", "cosine")
 SCHEDULED_PARAMS = ("lr", "tau", "sigma_a", "sigma_t", "min_reward", "batch_size")
 LOGGERS = ("csv", "none", "wandb", "tensorboard")
@@ -89,7 +90,45 @@ class EnvConfig:
 
 
 @dataclass
+class ForkConfig:
+    """TD3-FORK's keys (Wei & Ying 2021, code ``honghaow/FORK``), read only with ``agent=fork``.
+
+    The defaults are those of the authors' TD3-FORK code; ``weight_return`` is BipedalWalker's
+    solved score, as their BipedalWalker notebook uses.
+    """
+
+    # system network (observation, action) -> next observation, ReLU hidden layers
+    system_hidden_sizes: list[int] = field(default_factory=lambda: [400, 300])
+    # reward network (observation, next observation, action) -> reward, ReLU hidden layers
+    reward_hidden_sizes: list[int] = field(default_factory=lambda: [256, 256])
+    # Adam learning rate of both model networks; fixed (schedule.lr moves only actor and critics)
+    model_lr: float = 3e-4
+    # model steps the actor looks ahead: predicted rewards of steps 0..horizon-1, then the
+    # first critic's value at step horizon, discounted by agent.gamma (FORK's code: 2)
+    horizon: int = 2
+    weight: float = 0.6  # w0: the FORK term's weight in the actor loss (the adaptive one's base)
+    # after each episode w = weight * (1 - clip(avg100 / weight_return, 0, 1)), avg100 the mean raw
+    # return of the last 100 episodes: full weight while the walker fails, none once it walks
+    adaptive_weight: bool = True
+    weight_return: float = 300.0  # r0 of the adaptive weight, the return at which w reaches 0
+    # an update adds the FORK term only while the system network's loss on its batch is below
+    # this (smooth L1 of the predicted next observation), so an untrained model is not followed
+    model_error_threshold: float = 0.02
+
+    def __post_init__(self) -> None:
+        _layer_widths("agent.fork.system_hidden_sizes", self.system_hidden_sizes)
+        _layer_widths("agent.fork.reward_hidden_sizes", self.reward_hidden_sizes)
+        _positive("agent.fork.model_lr", self.model_lr)
+        _at_least("agent.fork.horizon", self.horizon, 1)
+        _at_least("agent.fork.weight", self.weight, 0.0)
+        _positive("agent.fork.weight_return", self.weight_return)
+        _positive("agent.fork.model_error_threshold", self.model_error_threshold)
+
+
+@dataclass
 class AgentConfig:
+    # td3 (the default) | fork: TD3 with FORK's forward-looking actor (agent.fork.*, the README)
+    kind: str = "td3"
     hidden_sizes: list[int] = field(default_factory=lambda: [400, 300])  # both nets, ReLU
     lr: float = 3e-4  # Adam learning rate, actor and critics alike
     # Soft update in the usual convention: target <- tau * online + (1 - tau) * target.
@@ -113,13 +152,11 @@ class AgentConfig:
     # l2 (TD3's squared TD error) | huber (quadratic below 1, linear above: the loss that
     # LAP replay is paired with, so that prioritising by max(|delta|, 1) stays unbiased)
     critic_loss: str = "l2"
+    fork: ForkConfig = field(default_factory=ForkConfig)
 
     def __post_init__(self) -> None:
-        if not self.hidden_sizes or any(h <= 0 for h in self.hidden_sizes):
-            raise ConfigError(
-                f"agent.hidden_sizes={self.hidden_sizes}: must be a non-empty list of "
-                "positive layer widths, e.g. [400,300]"
-            )
+        _one_of("agent.kind", self.kind, AGENT_KINDS)
+        _layer_widths("agent.hidden_sizes", self.hidden_sizes)
         _positive("agent.lr", self.lr)
         _in_unit_interval("agent.tau", self.tau)
         _in_unit_interval("agent.gamma", self.gamma)
@@ -386,6 +423,13 @@ def check_seed(key: str, value: int) -> None:
 def _show(value: Any) -> str:
     """A number as a user would type it: 0.0 -> 0, 1e-05 stays 1e-05."""
     return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def _layer_widths(key: str, value: list[int]) -> None:
+    if not value or any(h <= 0 for h in value):
+        raise ConfigError(
+            f"{key}={value}: must be a non-empty list of positive layer widths, e.g. [400,300]"
+        )
 
 
 def _one_of(key: str, value: Any, allowed: tuple[str, ...]) -> None:

@@ -12,6 +12,7 @@ import csv
 import os
 import sys
 import warnings
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -45,10 +46,14 @@ class NullLogger:
 # Ours, not TorchRL's CSVLogger: that writes one headerless step,value file per metric, not
 # updates.csv's one row per update under named columns.
 class CsvLogger(NullLogger):
-    """``logger=csv``: losses and Q estimates as rows of ``updates.csv``, flushed as written."""
+    """``logger=csv``: losses and Q estimates as rows of ``updates.csv``, flushed as written.
 
-    def __init__(self, path: Path) -> None:
+    ``metrics`` are the columns after ``frames`` and ``update``: the agent's ``METRICS``.
+    """
+
+    def __init__(self, path: Path, metrics: Sequence[str]) -> None:
         self.path = path
+        self.fields = ["frames", "update", *metrics]
         self._file = None
         self._writer: csv.DictWriter | None = None
 
@@ -57,8 +62,7 @@ class CsvLogger(NullLogger):
         if self._writer is None:
             new = not self.path.exists()
             self._file = open(self.path, "a", newline="")  # noqa: SIM115 - kept open on purpose
-            fields = ["frames", "update", "loss_qvalue", "q_mean", "loss_actor"]
-            self._writer = csv.DictWriter(self._file, fieldnames=fields, extrasaction="ignore")
+            self._writer = csv.DictWriter(self._file, fieldnames=self.fields, extrasaction="ignore")
             if new:
                 self._writer.writeheader()
         self._writer.writerow(row)
@@ -201,11 +205,16 @@ def _logged_in() -> bool:
 
 
 def make_logger(
-    backend: str, run_dir: Path, wandb: WandbConfig, run_config: dict[str, Any]
+    backend: str,
+    run_dir: Path,
+    wandb: WandbConfig,
+    run_config: dict[str, Any],
+    metrics: Sequence[str],
 ) -> MetricLogger:
-    """The live-metrics backend of a run; ``run_config`` is its resolved config as a dict."""
+    """The live-metrics backend of a run; ``run_config`` is its resolved config as a dict,
+    ``metrics`` the names of the agent's update metrics (``updates.csv``'s columns)."""
     if backend == "csv":
-        return CsvLogger(run_dir / "updates.csv")
+        return CsvLogger(run_dir / "updates.csv", metrics)
     if backend == "none":
         return NullLogger()
     if backend == "wandb":

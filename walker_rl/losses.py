@@ -37,14 +37,7 @@ class FirstCriticTD3Loss(TD3Loss):
 
     def actor_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
         weights = self._maybe_get_priority_weight(tensordict)
-        acting = tensordict.select(*self.actor_network.in_keys, strict=False)
-        with self.actor_network_params.to_module(self.actor_network, preserve_module_state=False):
-            acting = self.actor_network(acting)
-        scoring = acting.select(*self.qvalue_network.in_keys, strict=False)
-        first_critic = self._cached_detach_qvalue_network_params[0]
-        with first_critic.to_module(self.qvalue_network, preserve_module_state=False):
-            scoring = self.qvalue_network(scoring)
-        value = scoring.get(self.tensor_keys.state_action_value).squeeze(-1)
+        value = self._first_critic_value(self._act(tensordict))
         loss_actor = self._reduce_loss(-value, tensordict=tensordict, weights=weights)
         self._clear_weakrefs(
             tensordict,
@@ -54,3 +47,18 @@ class FirstCriticTD3Loss(TD3Loss):
             "target_qvalue_network_params",
         )
         return loss_actor, {"state_action_value_actor": value.detach()}
+
+    def _act(self, observations: TensorDictBase) -> TensorDictBase:
+        """The online actor's actions for ``observations``, with gradients to the actor."""
+        acting = observations.select(*self.actor_network.in_keys, strict=False)
+        with self.actor_network_params.to_module(self.actor_network, preserve_module_state=False):
+            return self.actor_network(acting)
+
+    def _first_critic_value(self, acting: TensorDictBase) -> torch.Tensor:
+        """The first critic's value of ``acting``'s actions, shape ``[*batch]``; its parameters
+        are detached, so gradients reach the actions only."""
+        scoring = acting.select(*self.qvalue_network.in_keys, strict=False)
+        first_critic = self._cached_detach_qvalue_network_params[0]
+        with first_critic.to_module(self.qvalue_network, preserve_module_state=False):
+            scoring = self.qvalue_network(scoring)
+        return scoring.get(self.tensor_keys.state_action_value).squeeze(-1)

@@ -10,7 +10,7 @@ from torch import nn
 from torchrl.modules import MLP, ValueOperator
 
 
-def _mlp(
+def mlp(
     in_features: int,
     out_features: int,
     hidden_sizes: Sequence[int],
@@ -42,7 +42,7 @@ def make_actor(
 ) -> TensorDictModule:
     """Deterministic policy ``observation -> action`` in [-1, 1]: ReLU hidden layers, tanh out."""
     net = nn.Sequential(
-        _mlp(observation_size, action_size, hidden_sizes, layer_norm, device), nn.Tanh()
+        mlp(observation_size, action_size, hidden_sizes, layer_norm, device), nn.Tanh()
     )
     return TensorDictModule(net, in_keys=["observation"], out_keys=["action"])
 
@@ -61,7 +61,7 @@ def make_critic(
     off the data (Ball et al. 2023, Nauman et al. 2024). TD3Loss makes the twin critics by
     copying this one's parameters twice.
     """
-    net = _mlp(observation_size + action_size, 1, hidden_sizes, layer_norm, device)
+    net = mlp(observation_size + action_size, 1, hidden_sizes, layer_norm, device)
     return ValueOperator(net, in_keys=["observation", "action"])
 
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import torch
 from torchrl.collectors import Collector
 
-from walker_rl.agent import TD3Agent
+from walker_rl.agent import TD3Agent, make_agent
 from walker_rl.bookkeeping import Bookkeeping, finished_episodes
 from walker_rl.buffer_dump import load_buffer
 from walker_rl.config import TrainConfig, resolve_device
@@ -84,7 +84,8 @@ def _restore(
 
 
 def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> Summary:
-    """Trains TD3 as ``cfg`` says, writing everything into ``run_dir``; returns the summary.
+    """Trains TD3 (TD3-FORK with ``agent.kind=fork``) as ``cfg`` says, writing everything into
+    ``run_dir``; returns the summary.
 
     ``resume`` is a checkpoint of this run (``checkpoints/last.pt``): training continues
     where it stopped, appending to the logs.
@@ -97,7 +98,7 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
 
     env = make_env(cfg.env.terrain, seed=cfg.seed, min_reward=cfg.env.min_reward, device="cpu")
     clip = reward_clip_of(env)
-    agent = TD3Agent(
+    agent = make_agent(
         env.observation_spec["observation"].shape[-1],
         env.action_spec,
         cfg.agent,
