@@ -21,6 +21,7 @@ FIGURES = {
     "update_per_s_b512_fade",
     "plain_update_per_s_b100",
     "plain_update_per_s_b512",
+    "fork_update_per_s_b100_uniform",
     "update_per_s_b100_uniform_compiled_aot_eager",
     "update_per_s_b100_uniform_compiled_inductor",
     "update_per_s_b512_uniform_compiled_inductor",
@@ -49,6 +50,7 @@ FIGURES = {
 RATIOS = {
     "update_vs_plain_b100",
     "update_vs_plain_b512",
+    "fork_vs_td3_update_b100",
     "compiled_aot_eager_vs_eager_b100",
     "compiled_inductor_vs_eager_b100",
     "compiled_vs_plain_b100",

@@ -87,6 +87,11 @@ def _updates(s: BenchSettings, record, log) -> None:
             f"plain_update_per_s_b{batch_size}",
             measure.plain_update_steps_per_second(s, batch_size),
         )
+    # TD3-FORK (agent=fork) against TD3's update_per_s_b100_uniform above
+    record(
+        "fork_update_per_s_b100_uniform",
+        measure.update_steps_per_second(s, 100, "uniform", kind="fork"),
+    )
     for backend in COMPILE_BACKENDS:
         record(
             f"update_per_s_b100_uniform_compiled_{backend}",
@@ -133,6 +138,9 @@ def _ratios(f: dict[str, float | None]) -> dict[str, float | None | str]:
     ratios = {
         "update_vs_plain_b100": _ratio(f, "update_per_s_b100_uniform", "plain_update_per_s_b100"),
         "update_vs_plain_b512": _ratio(f, "update_per_s_b512_uniform", "plain_update_per_s_b512"),
+        "fork_vs_td3_update_b100": _ratio(
+            f, "fork_update_per_s_b100_uniform", "update_per_s_b100_uniform"
+        ),
         **{
             f"compiled_{backend}_vs_eager_b100": _ratio(
                 f, f"update_per_s_b100_uniform_compiled_{backend}", "update_per_s_b100_uniform"

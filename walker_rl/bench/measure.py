@@ -26,7 +26,7 @@ from torchrl.collectors import Collector
 from torchrl.data import TensorDictReplayBuffer
 from torchrl.envs import EnvBase
 
-from walker_rl.agent import TD3Agent
+from walker_rl.agent import TD3Agent, make_agent
 from walker_rl.bench.plain_td3 import PlainTD3
 from walker_rl.config import (
     DEFAULT_COMPILE_BACKEND,
@@ -62,9 +62,12 @@ class BenchSettings:
     samples: int = 500  # buffer.sample calls per sampler run
     sampler_rounds: int = 15  # sampler runs, each sampler once per round in a new order
 
-    def agent_config(self) -> AgentConfig:
-        """The hyperparameters every implementation runs with: train.py's, at these sizes."""
-        return AgentConfig(hidden_sizes=list(self.hidden_sizes), batch_size=self.batch_size)
+    def agent_config(self, kind: str = "td3") -> AgentConfig:
+        """The hyperparameters every implementation runs with: train.py's, at these sizes
+        (``kind="fork"``: TD3-FORK with its default model networks)."""
+        return AgentConfig(
+            kind=kind, hidden_sizes=list(self.hidden_sizes), batch_size=self.batch_size
+        )
 
 
 def median_of(repeats: int, run: Callable[[], float]) -> float:
@@ -124,14 +127,18 @@ def env_steps_per_second(s: BenchSettings, terrain: str = "normal") -> float:
 
 
 def bench_agent(
-    s: BenchSettings, env: EnvBase | None = None, compile_backend: str | None = None
+    s: BenchSettings,
+    env: EnvBase | None = None,
+    compile_backend: str | None = None,
+    kind: str = "td3",
 ) -> TD3Agent:
-    """A TD3Agent with the benchmark's sizes; compiled with ``compile_backend`` if given."""
+    """The ``kind`` agent (``make_agent``) with the benchmark's sizes; compiled with
+    ``compile_backend`` if given."""
     env = env if env is not None else make_env("normal", seed=0)
-    return TD3Agent(
+    return make_agent(
         OBSERVATION_SIZE,
         env.action_spec,
-        s.agent_config(),
+        s.agent_config(kind),
         compile=compile_backend is not None,
         compile_backend=compile_backend or DEFAULT_COMPILE_BACKEND,
     )
@@ -201,13 +208,15 @@ def pipeline_update(
     sampler: str = "uniform",
     compile_backend: str | None = None,
     prepare: Callable[[TD3Agent, TensorDictReplayBuffer], None] | None = None,
+    kind: str = "td3",
 ) -> Callable[[], object]:
-    """One ``buffer.sample`` + ``TD3Agent.update``, as the training loop calls them.
+    """One ``buffer.sample`` + ``update`` of the ``kind`` agent, as the training loop calls
+    them.
 
     ``prepare(agent, buffer)``, if given, may change the new agent and buffer first (the
     variant scripts swap in other parts this way).
     """
-    agent = bench_agent(s, compile_backend=compile_backend)
+    agent = bench_agent(s, compile_backend=compile_backend, kind=kind)
     buffer = filled_buffer(sampler)
     if prepare is not None:
         prepare(agent, buffer)
@@ -215,11 +224,20 @@ def pipeline_update(
 
 
 def update_steps_per_second(
-    s: BenchSettings, batch_size: int, sampler: str, compile_backend: str | None = None
+    s: BenchSettings,
+    batch_size: int,
+    sampler: str,
+    compile_backend: str | None = None,
+    kind: str = "td3",
 ) -> float:
-    """The pipeline's updates/s (``pipeline_update``)."""
+    """The pipeline's updates/s (``pipeline_update``).
+
+    With ``kind="fork"`` each update also trains the model networks and, every second one,
+    the actor on the FORK loss; its look-ahead is computed whether or not the gate is open,
+    so the rate does not depend on how well the model fits the benchmark's random data.
+    """
     return calls_per_second(
-        pipeline_update(s, batch_size, sampler, compile_backend),
+        pipeline_update(s, batch_size, sampler, compile_backend, kind=kind),
         s.updates,
         s.repeats,
         warmup=20 if compile_backend else 10,  # compiling happens in the warm-up, untimed
