@@ -337,3 +337,26 @@ def test_an_unknown_agent_option_is_one_line_on_the_command_line(tmp_path):
     result = run_train("agent=sac", run_dir=tmp_path, check=False)
     assert result.returncode == 2
     assert result.stderr.strip() == "error: agent=sac: no such option; choose one of fork, td3"
+
+
+def test_compiled_fork_updates_compute_the_eager_ones(env, batch):
+    hp = AgentConfig(
+        kind="fork",
+        hidden_sizes=[16],
+        batch_size=64,
+        fork=ForkConfig(
+            system_hidden_sizes=[16], reward_hidden_sizes=[16], model_error_threshold=10.0
+        ),
+    )
+    compiled = ForkAgent(24, env.action_spec, hp, compile=True, compile_backend="aot_eager")
+    eager = ForkAgent(24, env.action_spec, hp)
+    eager.load_state_dict(compiled.state_dict())
+    for i in range(2):
+        results = []
+        for agent in (compiled, eager):
+            torch.manual_seed(i)  # the target-policy noise
+            results.append(agent.update(batch[i * 64 : (i + 1) * 64]))
+        assert results[0].keys() == results[1].keys()
+        for key, value in results[0].items():
+            torch.testing.assert_close(value, results[1][key], msg=key)
+    assert "loss_fork" in results[0] and results[0]["fork_weight"] > 0
