@@ -136,6 +136,17 @@ def test_rng_state_round_trips_through_a_checkpoint(tmp_path):
     assert torch.equal(torch.rand(3), expected[2])
 
 
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
+def test_rng_state_round_trips_the_cuda_generators(tmp_path):
+    seed_everything(11)
+    torch.randn(1, device="cuda")  # CUDA in use, so its generators are part of the state
+    save_checkpoint(tmp_path / "rng.pt", {"rng": rng_state()})
+    expected = torch.rand(3, device="cuda")
+    torch.rand(3, device="cuda")
+    set_rng_state(load_checkpoint(tmp_path / "rng.pt")["rng"])
+    assert torch.equal(torch.rand(3, device="cuda"), expected)
+
+
 def test_total_episodes_ends_the_run(tmp_path):
     cfg = compose_train_config([*TINY, "total_frames=5000", "total_episodes=2"])
     summary = train(cfg, tmp_path)

@@ -22,14 +22,21 @@ def seed_everything(seed: int) -> None:
 
 
 def rng_state() -> dict:
-    """Python, NumPy and torch RNG states as plain data (safe to save and load)."""
+    """Python, NumPy and torch RNG states as plain data (safe to save and load).
+
+    Once CUDA is in use the state of every CUDA generator is included too (``"cuda"``), so a
+    resumed GPU run draws the same target-policy noise as one that was never stopped.
+    """
     version, internal, gauss = random.getstate()
     name, keys, pos, has_gauss, cached = np.random.get_state()
-    return {
+    state = {
         "python": [version, list(internal), gauss],
         "numpy": [name, torch.from_numpy(keys.astype(np.int64)), pos, has_gauss, cached],
         "torch": torch.get_rng_state(),
     }
+    if torch.cuda.is_initialized():
+        state["cuda"] = torch.cuda.get_rng_state_all()
+    return state
 
 
 def set_rng_state(state: dict) -> None:
@@ -38,6 +45,14 @@ def set_rng_state(state: dict) -> None:
     name, keys, pos, has_gauss, cached = state["numpy"]
     np.random.set_state((name, keys.numpy().astype(np.uint32), pos, has_gauss, cached))
     torch.set_rng_state(state["torch"])
+    if "cuda" in state and torch.cuda.is_available():
+        cuda = state["cuda"]
+        if len(cuda) != torch.cuda.device_count():
+            raise ValueError(
+                f"the checkpoint's RNG state is for {len(cuda)} CUDA device(s); "
+                f"this machine has {torch.cuda.device_count()}"
+            )
+        torch.cuda.set_rng_state_all(cuda)
 
 
 @contextmanager
