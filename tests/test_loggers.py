@@ -127,7 +127,12 @@ def test_tensorboard_events_hold_the_episode_returns(tmp_path):
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     run_train(
-        *TINY, "total_frames=400", "logger=tensorboard", "logger.update_every=50", run_dir=tmp_path
+        *TINY,
+        "total_frames=400",
+        "agent.updates_per_frame=1",  # the update count UPDATES_IN_400_FRAMES assumes
+        "logger=tensorboard",
+        "logger.update_every=50",
+        run_dir=tmp_path,
     )
     events = EventAccumulator(str(tmp_path / "tb"))
     events.Reload()

@@ -209,7 +209,8 @@ def test_absurd_learning_rate_stops_with_a_clear_error(tmp_path):
     result = run_train(
         *TINY,
         "total_frames=3000",
-        "frames_per_batch=1",  # so that the failing update is reported at frame 101
+        "frames_per_batch=1",  # with one update per frame, the failing update is at frame 101
+        "agent.updates_per_frame=1",
         "agent.lr=1e30",
         run_dir=tmp_path,
         check=False,

@@ -6,3 +6,4 @@ defaults:
   - override /replay: lap   # replay prioritised by TD error, with LAP's Huber critic loss
 agent:
   critic_layer_norm: true   # LayerNorm in the critics' hidden layers
+  updates_per_frame: 2      # two TD3 updates per env step (median 80 episodes to 300 against 107 with one)
