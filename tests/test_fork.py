@@ -213,7 +213,7 @@ def test_the_agent_sets_its_weight_after_each_episode(env, adaptive):
     hp = AgentConfig(kind="fork", hidden_sizes=[8], fork=ForkConfig(adaptive_weight=adaptive))
     agent = make_agent(24, env.action_spec, hp)
     assert isinstance(agent, ForkAgent) and agent.loss.fork_weight == pytest.approx(0.6)
-    agent.episode_ended(150.0)
+    agent.episode_ended(160.0)  # half of the default weight_return, 320
     assert agent.loss.fork_weight == pytest.approx(0.3 if adaptive else 0.6)
 
 
@@ -234,7 +234,7 @@ def test_a_saved_and_loaded_agent_continues_exactly(env, batch, tmp_path):
     first = ForkAgent(24, env.action_spec, hp)
     for i in range(3):
         first.update(batch[i * 32 : (i + 1) * 32])
-    first.episode_ended(60.0)
+    first.episode_ended(64.0)  # a fifth of weight_return 320: w = 0.6 * 0.8
     save_checkpoint(tmp_path / "agent.pt", {"agent": first.state_dict()})
     state = load_checkpoint(tmp_path / "agent.pt")  # weights_only: plain data only
     assert state["agent"]["model_optimizer"]["state"]  # Adam moments of the model networks

@@ -4,7 +4,13 @@ import pytest
 from conftest import ROOT
 
 from walker_rl.plot import find_runs
-from walker_rl.report import bootstrap_interval, interquartile_mean, main, variant_table
+from walker_rl.report import (
+    bootstrap_interval,
+    interquartile_mean,
+    long_run_table,
+    main,
+    variant_table,
+)
 
 CONTROL = ROOT / "results" / "paper_normal_fpb10"
 
@@ -36,3 +42,22 @@ def test_compare_from_the_command_line(capsys):
     assert main(["--compare", str(CONTROL)]) == 0
     assert "5 of 5" in capsys.readouterr().out
     assert main(["--compare", str(ROOT / "no_such_dir")]) == 2
+
+
+def _write_episodes(run, rows):
+    run.mkdir()
+    lines = ["episode,return,fell,avg10,avg100"]
+    lines += [f"{e},{ret},{fell},{a10},{a100}" for e, ret, fell, a10, a100 in rows]
+    (run / "episodes.csv").write_text("\n".join(lines) + "\n")
+
+
+def test_the_long_table_counts_falls_after_300_and_finds_solved(tmp_path):
+    rows = [(e, 310.0, 0, 250.0 if e < 20 else 305.0, 200.0 + e) for e in range(1, 131)]
+    rows[49] = (50, -100.0, 1, 305.0, 249.0)  # one fall after the first 300 (episode 20)
+    _write_episodes(tmp_path / "seed0", rows)
+    _write_episodes(tmp_path / "seed1", [(e, -100.0, 1, -100.0, -100.0) for e in range(1, 5)])
+    table = long_run_table([tmp_path / "seed0", tmp_path / "seed1"], at=(50, 150))
+    walking, falling = table.splitlines()[2:]
+    # avg100 reaches 300 at episode 100 (200 + 100), the first episode with 100 behind it
+    assert walking.endswith("| 20 | 1 of 110 | 249.0 | - | 330.0 | 100 | 130 |")
+    assert falling.endswith("| - | - | - | - | -100.0 | not by 4 | 4 |")

@@ -93,8 +93,10 @@ class EnvConfig:
 class ForkConfig:
     """TD3-FORK's keys (Wei & Ying 2021, code ``honghaow/FORK``), read only with ``agent=fork``.
 
-    The defaults are those of the authors' TD3-FORK code; ``weight_return`` is BipedalWalker's
-    solved score, as their BipedalWalker notebook uses.
+    The defaults are the authors' TD3-FORK settings for BipedalWalker-v3 (``run_td3_fork.sh``:
+    ``--base_weight 0.6 --sys_threshold 0.010 --max_reward 320``). Their hardcore notebook runs
+    a different variant (no reward network, other weights); ``agent=fork`` is the TD3-FORK of
+    their paper and scripts on both terrains.
     """
 
     # system network (observation, action) -> next observation, ReLU hidden layers
@@ -110,10 +112,10 @@ class ForkConfig:
     # after each episode w = weight * (1 - clip(avg100 / weight_return, 0, 1)), avg100 the mean raw
     # return of the last 100 episodes: full weight while the walker fails, none once it walks
     adaptive_weight: bool = True
-    weight_return: float = 300.0  # r0 of the adaptive weight, the return at which w reaches 0
+    weight_return: float = 320.0  # r0 of the adaptive weight, the return at which w reaches 0
     # an update adds the FORK term only while the system network's loss on its batch is below
     # this (smooth L1 of the predicted next observation), so an untrained model is not followed
-    model_error_threshold: float = 0.02
+    model_error_threshold: float = 0.01
 
     def __post_init__(self) -> None:
         _layer_widths("agent.fork.system_hidden_sizes", self.system_hidden_sizes)

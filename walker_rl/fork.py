@@ -136,7 +136,7 @@ class ForkTD3Loss(FirstCriticTD3Loss):
         reward_network: TensorDictModule,
         horizon: int = 2,
         weight: float = 0.6,
-        model_error_threshold: float = 0.02,
+        model_error_threshold: float = 0.01,
         **td3_arguments,
     ) -> None:
         super().__init__(**td3_arguments)
@@ -182,7 +182,7 @@ class ForkTD3Loss(FirstCriticTD3Loss):
         inputs = tensordict.select(*self.reward_network.in_keys)
         with self.reward_network_params.to_module(self.reward_network, preserve_module_state=False):
             predicted_reward = self.reward_network(inputs).get(PREDICTED_REWARD)
-        reward = tensordict.get(("next", self.tensor_keys.reward))
+        reward = tensordict.get(("next", self.tensor_keys.reward)).reshape(predicted_reward.shape)
         reward_error = (predicted_reward - reward).pow(2).squeeze(-1)
         loss_reward = self._reduce_loss(reward_error, tensordict=tensordict, weights=weights)
         self.model_error.copy_(loss_system.detach())

@@ -4,7 +4,9 @@ One row per run (from its ``summary.json``), with episodes, frames and wall time
 10-episode average first reached 300 ("not reached by episode N" otherwise), then the median
 over the runs that reached it. With ``--compare``, one row per folder of runs (a variant's
 seeds): medians, interquartile means with a bootstrap 95% interval, and the best.pt scores
-that ``eval.py`` wrote into each run's ``eval/eval.json``.
+that ``eval.py`` wrote into each run's ``eval/eval.json``. With ``--long``, one row per run on
+what came after its first 10-episode average of 300: falls, 100-episode averages and the
+episode at which Gym's "solved" (a 100-episode average >= 300) first held.
 """
 
 from __future__ import annotations
@@ -17,6 +19,9 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from walker_rl.plot import find_runs
+from walker_rl.run_log import read_episodes
+
+SOLVED = 300.0  # Gym's BipedalWalker "solved": a 100-episode average of at least this
 
 
 def run_rows(runs: Sequence[Path]) -> list[dict]:
@@ -140,6 +145,35 @@ def variant_table(variants: dict[str, Sequence[Path]], cap: int) -> str:
     return "\n".join(lines)
 
 
+def long_run_table(runs: Sequence[Path], at: Sequence[int] = (150, 200, 250)) -> str:
+    """One row per run: its first 10-episode average of 300, the falls in the episodes after
+    it, the 100-episode average at each episode of ``at`` it reached and at its last, and the
+    first episode whose 100-episode average is >= 300 (Gym's "solved")."""
+    lines = [
+        "| run | avg10 >= 300 at | falls after it | "
+        + " | ".join(f"avg100 at {e}" for e in at)
+        + " | avg100 at the last | solved at | episodes run |",
+        "|---|---|---|" + "---|" * len(at) + "---|---|---|",
+    ]
+    for run in runs:
+        rows = read_episodes(run / "episodes.csv")
+        first = next((int(r["episode"]) for r in rows if r["avg10"] >= SOLVED), None)
+        after = [r for r in rows if first is not None and r["episode"] > first]
+        falls = f"{sum(int(r['fell']) for r in after)} of {len(after)}" if first else "-"
+        by_episode = {int(r["episode"]): r["avg100"] for r in rows}
+        averages = [f"{by_episode[e]:.1f}" if e in by_episode else "-" for e in at]
+        solved = next(
+            (int(r["episode"]) for r in rows if r["episode"] >= 100 and r["avg100"] >= SOLVED),
+            None,
+        )
+        last = f"{rows[-1]['avg100']:.1f}" if rows else "-"
+        lines.append(
+            f"| {run} | {first or '-'} | {falls} | " + " | ".join(averages) + f" | {last} "
+            f"| {solved or 'not by ' + str(len(rows))} | {len(rows)} |"
+        )
+    return "\n".join(lines)
+
+
 def _minutes(seconds: float | None) -> str:
     return "-" if seconds is None else f"{seconds / 60:.1f} min"
 
@@ -155,6 +189,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--compare",
         action="store_true",
         help="one row per folder (a variant's seeds) instead of one per run",
+    )
+    parser.add_argument(
+        "--long",
+        action="store_true",
+        help="one row per run on what came after its first 300: falls, avg100, solved",
     )
     parser.add_argument(
         "--cap",
@@ -173,6 +212,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     if args.compare:
         print(variant_table(variants, args.cap))
+    elif args.long:
+        print(long_run_table(runs))
     else:
         print(markdown_table(run_rows(runs)))
     return 0
