@@ -49,6 +49,31 @@ def run_train(
     return result
 
 
+def whole_and_resumed(*overrides: str, tmp_path: Path) -> tuple[Path, Path]:
+    """The same 4-episode run twice: in one go (``whole``), and stopped after 2 episodes and
+    resumed with ``python train.py resume=...`` (``split``); returns both run directories."""
+    whole, split = tmp_path / "whole", tmp_path / "split"
+    run_train(*overrides, "total_episodes=4", run_dir=whole)
+    run_train(*overrides, "total_episodes=2", run_dir=split)
+    result = subprocess.run(
+        [sys.executable, "train.py", f"resume={split}", "total_episodes=4"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr
+    return whole, split
+
+
+def assert_same_optimizer_moments(a: dict, b: dict, names: tuple[str, ...]) -> None:
+    """Every Adam moment of the optimisers ``names`` is equal in agent states ``a`` and ``b``."""
+    for name in names:
+        for i, moments in a[name]["state"].items():
+            for key, value in moments.items():
+                assert torch.equal(value, b[name]["state"][i][key]), (name, key)
+
+
 @pytest.fixture
 def tiny() -> list[str]:
     return list(TINY)

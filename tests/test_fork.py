@@ -3,12 +3,10 @@ that with weight 0 it is TD3Loss's), the adaptive weight, checkpoints and resume
 on both terrains, and the one-line errors of its keys."""
 
 import csv
-import subprocess
-import sys
 
 import pytest
 import torch
-from conftest import ROOT, TINY, run_train
+from conftest import TINY, assert_same_optimizer_moments, run_train, whole_and_resumed
 from tensordict import TensorDict
 from torchrl.objectives import TD3Loss, ValueEstimators
 
@@ -285,26 +283,13 @@ def test_a_tiny_fork_run(terrain, tmp_path):
 
 def test_resume_of_a_fork_run_reaches_the_uninterrupted_state(tmp_path):
     small = [*FORK_TINY, "frames_per_batch=1", "total_frames=5000", "checkpoint.save_buffer=true"]
-    whole, split = tmp_path / "whole", tmp_path / "split"
-    run_train(*small, "total_episodes=4", run_dir=whole)
-    run_train(*small, "total_episodes=2", run_dir=split)
-    result = subprocess.run(
-        [sys.executable, "train.py", f"resume={split}", "total_episodes=4"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert result.returncode == 0, result.stderr
+    whole, split = whole_and_resumed(*small, tmp_path=tmp_path)
     a = load_checkpoint(whole / "checkpoints" / "last.pt")["agent"]
     b = load_checkpoint(split / "checkpoints" / "last.pt")["agent"]
     assert a["num_updates"] == b["num_updates"]
     for key, value in a["loss"].items():  # networks, model networks, weight, observation range
         assert torch.equal(value, b["loss"][key]), key
-    for name in ("actor_optimizer", "critic_optimizer", "model_optimizer"):
-        for i, moments in a[name]["state"].items():
-            for key, value in moments.items():
-                assert torch.equal(value, b[name]["state"][i][key]), (name, key)
+    assert_same_optimizer_moments(a, b, ("actor_optimizer", "critic_optimizer", "model_optimizer"))
 
 
 @pytest.mark.parametrize(

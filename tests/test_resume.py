@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 import torch
-from conftest import ROOT, TINY, run_train
+from conftest import ROOT, TINY, assert_same_optimizer_moments, run_train, whole_and_resumed
 
 from walker_rl.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 
@@ -37,17 +37,7 @@ def episodes(run_dir):
 
 
 def test_resume_reaches_the_state_of_an_uninterrupted_run(tmp_path):
-    whole, split = tmp_path / "whole", tmp_path / "split"
-    run_train(*SMALL, "total_episodes=4", run_dir=whole)
-    run_train(*SMALL, "total_episodes=2", run_dir=split)
-    result = subprocess.run(
-        [sys.executable, "train.py", f"resume={split}", "total_episodes=4"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert result.returncode == 0, result.stderr
+    whole, split = whole_and_resumed(*SMALL, tmp_path=tmp_path)
     a = load_checkpoint(whole / "checkpoints" / "last.pt")
     b = load_checkpoint(split / "checkpoints" / "last.pt")
     assert a["summary"]["episodes"] == b["summary"]["episodes"] == 4
@@ -57,10 +47,7 @@ def test_resume_reaches_the_state_of_an_uninterrupted_run(tmp_path):
     assert a["knobs"]["tau"] != 0.25  # the schedule really moved
     for key, value in a["agent"]["loss"].items():  # online and target networks
         assert torch.equal(value, b["agent"]["loss"][key]), key
-    for name in ("actor_optimizer", "critic_optimizer"):
-        for i, moments in a["agent"][name]["state"].items():
-            for key, value in moments.items():
-                assert torch.equal(value, b["agent"][name]["state"][i][key]), (name, key)
+    assert_same_optimizer_moments(a["agent"], b["agent"], ("actor_optimizer", "critic_optimizer"))
     rows_a, rows_b = episodes(whole), episodes(split)
     assert [r["episode"] for r in rows_b] == ["1", "2", "3", "4"]  # appended, still counting
     assert [r["return"] for r in rows_a] == [r["return"] for r in rows_b]

@@ -16,10 +16,9 @@ from walker_rl.checkpoint import CheckpointError, load_checkpoint
 from walker_rl.config import EvalConfig, resolve_device
 from walker_rl.envs import FALL_REWARD, make_gym_env
 from walker_rl.networks import make_actor
-from walker_rl.run_log import SOLVED_RETURN, write_json_atomic
+from walker_rl.run_log import SOLVED_RETURN, SOLVED_WINDOW, write_json_atomic
 
 MAX_STEPS = 1600  # BipedalWalker-v3's time limit
-SOLVED_WINDOW = 100  # Gym's criterion: average >= 300 over 100 consecutive episodes
 
 
 @dataclass(frozen=True)

@@ -19,9 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from walker_rl.plot import find_runs
-from walker_rl.run_log import read_episodes
-
-SOLVED = 300.0  # Gym's BipedalWalker "solved": a 100-episode average of at least this
+from walker_rl.run_log import SOLVED_RETURN, SOLVED_WINDOW, read_episodes
 
 
 def run_rows(runs: Sequence[Path]) -> list[dict]:
@@ -157,14 +155,14 @@ def long_run_table(runs: Sequence[Path], at: Sequence[int] = (150, 200, 250)) ->
     ]
     for run in runs:
         rows = read_episodes(run / "episodes.csv")
-        first = next((int(r["episode"]) for r in rows if r["avg10"] >= SOLVED), None)
+        first = next((int(r["episode"]) for r in rows if r["avg10"] >= SOLVED_RETURN), None)
         after = [r for r in rows if first is not None and r["episode"] > first]
         falls = f"{sum(int(r['fell']) for r in after)} of {len(after)}" if first else "-"
         by_episode = {int(r["episode"]): r["avg100"] for r in rows}
         averages = [f"{by_episode[e]:.1f}" if e in by_episode else "-" for e in at]
+        full_windows = [r for r in rows if r["episode"] >= SOLVED_WINDOW]
         solved = next(
-            (int(r["episode"]) for r in rows if r["episode"] >= 100 and r["avg100"] >= SOLVED),
-            None,
+            (int(r["episode"]) for r in full_windows if r["avg100"] >= SOLVED_RETURN), None
         )
         last = f"{rows[-1]['avg100']:.1f}" if rows else "-"
         lines.append(

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 SOLVED_RETURN = 300.0  # BipedalWalker's "solved" threshold
+SOLVED_WINDOW = 100  # Gym's criterion: average >= 300 over 100 consecutive episodes
 
 EPISODE_COLUMNS = (
     "episode",  # 1-based episode number
