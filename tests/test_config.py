@@ -255,6 +255,7 @@ TRAIN_OUT_OF_RANGE = {
     "schedule.sigma_t.end": ["-1"],
     "schedule.min_reward.end": ["3"],
     "schedule.batch_size.end": ["0", "2000000"],
+    "schedule.updates_per_frame.end": ["0"],
     "logger.backend": ["stdout"],
     "logger.update_every": ["0"],
     "wandb.mode": ["sometimes"],

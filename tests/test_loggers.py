@@ -11,6 +11,7 @@ import pytest
 from conftest import ROOT, TINY, expected_updates, run_train
 
 from walker_rl.config import TrainConfig
+from walker_rl.run_log import CsvLog
 
 BLOCK = 32768  # W&B's transaction log: LevelDB log format after a 7-byte file header
 
@@ -167,3 +168,15 @@ def test_eval_sends_statistics_and_video_to_wandb(tmp_path):
     report = json.loads((out / "eval.json").read_text())
     assert row["eval/mean_return"] == pytest.approx(report["mean_return"])
     assert row["eval/video_0/_type"] == "video-file"
+
+
+def test_an_episodes_csv_resumed_by_newer_code_keeps_its_own_columns(tmp_path):
+    path = tmp_path / "episodes.csv"
+    path.write_text("episode,return\n1,-90.5\n")
+    log = CsvLog(path, ("episode", "return", "updates_per_frame"))
+    log.write({"episode": 2, "return": 12.25, "updates_per_frame": 2.0})
+    log.close()
+    assert path.read_text() == "episode,return\n1,-90.5\n2,12.25\n"
+    fresh = tmp_path / "fresh.csv"
+    CsvLog(fresh, ("episode", "return")).close()
+    assert fresh.read_text().splitlines() == ["episode,return"]

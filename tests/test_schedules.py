@@ -97,6 +97,7 @@ def every_param_linear() -> ScheduleConfig:
         "sigma_t": 0.1,
         "min_reward": -100.0,
         "batch_size": 512,
+        "updates_per_frame": 2.0,
     }
     return ScheduleConfig(
         stall_reward=60.0,
@@ -120,6 +121,7 @@ def test_hook_changes_every_live_object(live):
             "sigma_t": 0.2,
             "min_reward": -8.0,
             "batch_size": 100,
+            "updates_per_frame": 1.0,
         }
     )
     hook.on_episode_end(4, clipped_return=80.0)  # trigger: t = 0
@@ -131,6 +133,7 @@ def test_hook_changes_every_live_object(live):
     assert agent.loss.policy_noise == pytest.approx(0.15)
     assert clip.min_reward == pytest.approx(-54.0)
     assert agent.batch_size == 306
+    assert agent.updates_per_frame == pytest.approx(1.5)
     hook.on_episode_end(40, clipped_return=0.0)  # past the horizon: end values
     assert agent.batch_size == 512 and clip.min_reward == -100.0
 

@@ -151,3 +151,27 @@ def test_total_episodes_ends_the_run(tmp_path):
     cfg = compose_train_config([*TINY, "total_frames=5000", "total_episodes=2"])
     summary = train(cfg, tmp_path)
     assert summary.episodes == 2 and len(read_rows(tmp_path)) == 2
+
+
+def test_scheduled_updates_per_frame_sets_the_updates_taken(tmp_path):
+    """One update per frame until the trigger's clock runs, three from t = t' = 1 on."""
+    cfg = compose_train_config(
+        [
+            *TINY,
+            "total_frames=600",
+            "agent.updates_per_frame=1",
+            "schedule.stall_reward=-1000",  # episode 1 fires the trigger (t = 0 there)
+            "schedule.horizon=1",
+            "schedule.updates_per_frame.kind=linear",
+            "schedule.updates_per_frame.end=3",
+            "schedule.batch_size.kind=constant",  # a batch of 512 would wait for 512 frames
+        ]
+    )
+    summary = train(cfg, tmp_path)
+    rows = read_rows(tmp_path)
+    assert len(rows) >= 3
+    assert [float(r["updates_per_frame"]) for r in rows[:3]] == [1.0, 1.0, 3.0]
+    one_per_frame = expected_updates(600, max(cfg.agent.learning_starts, cfg.agent.batch_size), 1)
+    tripled = 600 - int(rows[1]["frames"])  # frames after episode 2 get two more updates each
+    assert one_per_frame + 2 * (tripled - cfg.frames_per_batch) <= summary.updates
+    assert summary.updates <= one_per_frame + 2 * tripled

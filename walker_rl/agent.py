@@ -121,6 +121,7 @@ class TD3Agent:
             list(self.loss.qvalue_network_params.values(True, True)), lr=hp.lr, fused=True
         )
         self.batch_size = hp.batch_size
+        self.updates_per_frame = hp.updates_per_frame  # read by the training loop; scheduled
         self.num_updates = 0
         self._value_loss, self._actor_loss = self.loss.value_loss, self.loss.actor_loss
         if compile_batch_step < 1:

@@ -21,7 +21,15 @@ PRIORITISED_SAMPLERS = ("lap", "fade_lap")
 CRITIC_LOSSES = ("l2", "huber")
 AGENT_KINDS = ("td3", "fork")
 SCHEDULE_KINDS = ("constant", "linear", "cosine")
-SCHEDULED_PARAMS = ("lr", "tau", "sigma_a", "sigma_t", "min_reward", "batch_size")
+SCHEDULED_PARAMS = (
+    "lr",
+    "tau",
+    "sigma_a",
+    "sigma_t",
+    "min_reward",
+    "batch_size",
+    "updates_per_frame",
+)
 LOGGERS = ("csv", "none", "wandb", "tensorboard")
 WANDB_MODES = ("online", "offline", "disabled")
 COMPILE_BACKENDS = ("aot_eager", "inductor")
@@ -214,6 +222,7 @@ class ScheduleConfig:
     sigma_t: ParamSchedule = field(default_factory=ParamSchedule)
     min_reward: ParamSchedule = field(default_factory=ParamSchedule)
     batch_size: ParamSchedule = field(default_factory=ParamSchedule)
+    updates_per_frame: ParamSchedule = field(default_factory=ParamSchedule)
 
     def __post_init__(self) -> None:
         _finite("schedule.stall_reward", self.stall_reward)
@@ -222,6 +231,8 @@ class ScheduleConfig:
             param: ParamSchedule = getattr(self, name)
             _one_of(f"schedule.{name}.kind", param.kind, SCHEDULE_KINDS)
             _positive(f"schedule.{name}.horizon_scale", param.horizon_scale)
+        if self.updates_per_frame.end is not None:
+            _positive("schedule.updates_per_frame.end", self.updates_per_frame.end)
 
     def active(self) -> dict[str, ParamSchedule]:
         """The parameters that really change (kind not constant)."""

@@ -50,6 +50,10 @@ def set_batch_size(agent: TD3Agent, value: float) -> None:
     agent.batch_size = max(1, round(value))
 
 
+def set_updates_per_frame(agent: TD3Agent, value: float) -> None:
+    agent.updates_per_frame = value
+
+
 def make_knobs(agent: TD3Agent, clip: MinRewardClip) -> dict[str, Knob]:
     """Every knob of a training run, by the parameter names of ``schedule`` configs."""
     return {
@@ -59,6 +63,7 @@ def make_knobs(agent: TD3Agent, clip: MinRewardClip) -> dict[str, Knob]:
         "sigma_t": partial(set_target_noise, agent.loss),
         "min_reward": partial(set_min_reward, clip),
         "batch_size": partial(set_batch_size, agent),
+        "updates_per_frame": partial(set_updates_per_frame, agent),
     }
 
 
@@ -71,4 +76,5 @@ def read_knobs(agent: TD3Agent, clip: MinRewardClip) -> dict[str, float]:
         "sigma_t": float(agent.loss.policy_noise),
         "min_reward": clip.min_reward,
         "batch_size": agent.batch_size,
+        "updates_per_frame": agent.updates_per_frame,
     }

@@ -21,7 +21,16 @@ from torchrl.record.loggers import WandbLogger as TorchRLWandbLogger
 
 from walker_rl.config import WandbConfig
 
-SCHEDULE_KEYS = ("schedule_t", "lr", "tau", "sigma_a", "sigma_t", "min_reward", "batch_size")
+SCHEDULE_KEYS = (
+    "schedule_t",
+    "lr",
+    "tau",
+    "sigma_a",
+    "sigma_t",
+    "min_reward",
+    "batch_size",
+    "updates_per_frame",
+)
 
 
 class MetricLogger(Protocol):

@@ -37,6 +37,7 @@ EPISODE_COLUMNS = (
     "sigma_t",
     "min_reward",
     "batch_size",
+    "updates_per_frame",
 )
 
 
@@ -92,11 +93,15 @@ def _mean(values: deque) -> float:
 class CsvLog:
     """Appends rows with the given ``columns`` to a CSV file, each flushed at once.
 
-    ``episodes.csv`` is one, with ``EPISODE_COLUMNS``; a header is written to a new file.
+    ``episodes.csv`` is one, with ``EPISODE_COLUMNS``; a header is written to a new file. A
+    file that already has a header keeps it (a run resumed by newer code keeps its columns).
     """
 
     def __init__(self, path: Path, columns: tuple[str, ...] = EPISODE_COLUMNS) -> None:
         new = not path.exists() or path.stat().st_size == 0
+        if not new:
+            with open(path, newline="") as file:
+                columns = tuple(next(csv.reader(file)))
         self.columns = columns
         self._file = open(path, "a", newline="")  # noqa: SIM115 - kept open on purpose
         self._writer = csv.DictWriter(self._file, fieldnames=columns)
@@ -105,7 +110,7 @@ class CsvLog:
             self._file.flush()
 
     def write(self, row: dict[str, Any]) -> None:
-        self._writer.writerow({k: _fmt(row[k]) for k in self.columns})
+        self._writer.writerow({k: _fmt(row.get(k, "")) for k in self.columns})
         self._file.flush()
 
     def close(self) -> None:

@@ -150,7 +150,7 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
                 books.stored(transitions)
 
                 if len(buffer) >= max(cfg.agent.learning_starts, agent.batch_size):
-                    update_credit += batch.numel() * cfg.agent.updates_per_frame
+                    update_credit += batch.numel() * agent.updates_per_frame
                     while update_credit >= 1.0 and not stop.now:
                         update_credit -= 1.0
                         sample = buffer.sample(agent.batch_size)
