@@ -28,6 +28,8 @@ SMALL = [
     "schedule=linear",
     "schedule.stall_reward=-200",
     "schedule.horizon=3",
+    "schedule.updates_per_frame.kind=linear",  # the loop's own knob, beside the objects' ones
+    "schedule.updates_per_frame.end=2",
 ]
 
 
@@ -45,6 +47,7 @@ def test_resume_reaches_the_state_of_an_uninterrupted_run(tmp_path):
     assert a["agent"]["num_updates"] == b["agent"]["num_updates"]
     assert a["knobs"] == b["knobs"] and a["schedule"] == b["schedule"]
     assert a["knobs"]["tau"] != 0.25  # the schedule really moved
+    assert a["knobs"]["updates_per_frame"] > 1.0
     for key, value in a["agent"]["loss"].items():  # online and target networks
         assert torch.equal(value, b["agent"]["loss"][key]), key
     assert_same_optimizer_moments(a["agent"], b["agent"], ("actor_optimizer", "critic_optimizer"))
