@@ -19,18 +19,9 @@ from typing import Any, Protocol
 from torchrl.record.loggers import TensorboardLogger as TorchRLTensorboardLogger
 from torchrl.record.loggers import WandbLogger as TorchRLWandbLogger
 
-from walker_rl.config import WandbConfig
+from walker_rl.config import SCHEDULED_PARAMS, WandbConfig
 
-SCHEDULE_KEYS = (
-    "schedule_t",
-    "lr",
-    "tau",
-    "sigma_a",
-    "sigma_t",
-    "min_reward",
-    "batch_size",
-    "updates_per_frame",
-)
+SCHEDULE_KEYS = ("schedule_t", *SCHEDULED_PARAMS)
 
 
 class MetricLogger(Protocol):

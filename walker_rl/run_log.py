@@ -15,6 +15,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from walker_rl.config import SCHEDULED_PARAMS
+
 SOLVED_RETURN = 300.0  # BipedalWalker's "solved" threshold
 SOLVED_WINDOW = 100  # Gym's criterion: average >= 300 over 100 consecutive episodes
 
@@ -31,13 +33,7 @@ EPISODE_COLUMNS = (
     "rss_mb",  # resident memory of the process, MB
     "buffer_mb",  # the raw size of the transitions stored in the replay buffer, MB
     "schedule_t",  # episodes since the stall-reward trigger (0 before it)
-    "lr",  # the scheduled values in force during the episode
-    "tau",
-    "sigma_a",
-    "sigma_t",
-    "min_reward",
-    "batch_size",
-    "updates_per_frame",
+    *SCHEDULED_PARAMS,  # the scheduled values in force during the episode
 )
 
 
