@@ -1,5 +1,6 @@
 """Resume continues a run exactly; interrupts keep what was recorded; runs are never clobbered."""
 
+import contextlib
 import csv
 import itertools
 import json
@@ -440,3 +441,50 @@ def test_load_buffer_finds_a_dump_left_by_each_interrupted_step(tmp_path):
     with pytest.warns(UserWarning, match="saved at frame 400, the checkpoint at frame 500"):
         assert load_buffer(buffer_holding(0, 0), path, 500) is None
     assert old.is_dir()  # loading removes nothing
+
+
+# ---- a replay buffer dump is read without running code from it ----
+
+
+@pytest.mark.parametrize("planted", ["prefetch.pkl", "storage/pickle.pkl", "transform.t"])
+def test_load_buffer_refuses_a_dump_whose_loading_would_run_code(planted, tmp_path):
+    from walker_rl.buffer_dump import load_buffer, save_buffer
+
+    RunsCode.marker = tmp_path / "code_ran"
+    path = tmp_path / "buffer"
+    save_buffer(buffer_holding(100), path, 400)
+    (path / planted).write_bytes(pickle.dumps(RunsCode()))
+    with pytest.raises(CheckpointError) as error:
+        load_buffer(buffer_holding(0, 0), path, 400)
+    message = str(error.value)
+    assert message.startswith(f"replay buffer dump {path}: refused, {planted} ") and (
+        "\n" not in message
+    )
+    assert not RunsCode.marker.exists()
+    if planted == "prefetch.pkl":  # TorchRL's own loads really would run it
+        with contextlib.suppress(Exception):  # whatever it does once the code has run
+            buffer_holding(0, 0).loads(path)
+        assert RunsCode.marker.exists()
+
+
+def test_a_dump_of_a_real_run_passes_and_a_crafted_one_stops_resume_in_one_line(tmp_path):
+    run_train(*SMALL, "total_episodes=2", run_dir=tmp_path)
+    dump = tmp_path / "checkpoints" / "buffer"
+    from walker_rl.buffer_dump import refuse_code
+
+    refuse_code(dump)  # everything a real run's dump holds is plain data
+    RunsCode.marker = tmp_path / "code_ran"
+    (dump / "prefetch.pkl").write_bytes(pickle.dumps(RunsCode()))
+    before = {p: p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()}
+    result = subprocess.run(
+        [sys.executable, "train.py", f"resume={tmp_path}", "total_episodes=4"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 2
+    assert result.stderr.startswith(f"error: replay buffer dump {dump}: refused, prefetch.pkl ")
+    assert result.stderr.count("\n") == 1
+    assert not RunsCode.marker.exists()
+    assert {p: p.read_bytes() for p in before} == before

@@ -1,14 +1,44 @@
 """The replay buffer dump beside the checkpoints (``checkpoint.save_buffer=true``).
 
 ``save_buffer`` replaces the old dump only once the new one is complete, so a crash at any
-step leaves a loadable one; ``load_buffer`` finds the dump that belongs to a checkpoint.
+step leaves a loadable one; ``load_buffer`` finds the dump that belongs to a checkpoint and
+refuses one whose loading could run code from the files.
 """
 
 from __future__ import annotations
 
+import fnmatch
+import pickletools
 import shutil
 import warnings
 from pathlib import Path
+
+from walker_rl.checkpoint import CheckpointError
+
+# What a dump of this project's buffers holds: memory-mapped tensors with their JSON metadata,
+# the samplers' JSON state and priorities (read with ``weights_only=True``), and TorchRL's
+# prefetch-queue pickle. TorchRL reads that pickle with ``pickle.load``, and tensordict reads a
+# non-tensor field's ``pickle.pkl`` the same way: both would run code a crafted file holds.
+PLAIN_DATA_FILES = ("*.memmap", "*.json", "frames.txt", "priority.pt")
+PICKLED_FILES = ("prefetch.pkl",)
+# pickle opcodes that import, construct or call something; a pickle without any is plain data
+_CODE_OPCODES = frozenset(
+    {
+        "GLOBAL",
+        "STACK_GLOBAL",
+        "INST",
+        "OBJ",
+        "REDUCE",
+        "NEWOBJ",
+        "NEWOBJ_EX",
+        "BUILD",
+        "EXT1",
+        "EXT2",
+        "EXT4",
+        "PERSID",
+        "BINPERSID",
+    }
+)
 
 
 def save_buffer(buffer, path: Path, frames: int) -> None:
@@ -46,14 +76,11 @@ def load_buffer(buffer, path: Path, frames: int) -> Path | None:
 
     Besides ``path`` it looks where ``save_buffer`` leaves a dump when cut short
     (``.NAME.tmp``, ``.NAME.old``). Only a complete dump (one with ``frames.txt``) of exactly
-    ``frames`` is loaded; with none, the buffer stays empty and a warning says why.
+    ``frames`` is loaded; with none, the buffer stays empty and a warning says why. A dump
+    whose loading could run code raises ``CheckpointError`` (``refuse_code``), reading nothing.
     """
-    saved_at: dict[Path, str] = {}
-    for dump in (path, *(path.with_name(f".{path.name}.{s}") for s in ("tmp", "old"))):
-        try:
-            saved_at[dump] = (dump / "frames.txt").read_text().strip()
-        except OSError:
-            continue
+    saved_at = _complete_dumps(path)
+    refuse_code_in_dumps(path, frames)
     for dump, saved in saved_at.items():
         if saved != str(frames):
             continue
@@ -81,4 +108,55 @@ def load_buffer(buffer, path: Path, frames: int) -> Path | None:
             f"checkpoint at frame {frames}; starting with an empty replay buffer",
             stacklevel=2,
         )
+    return None
+
+
+def _complete_dumps(path: Path) -> dict[Path, str]:
+    """Each complete dump where ``save_buffer`` may have left one, with its ``frames.txt``."""
+    saved_at: dict[Path, str] = {}
+    for dump in (path, *(path.with_name(f".{path.name}.{s}") for s in ("tmp", "old"))):
+        try:
+            saved_at[dump] = (dump / "frames.txt").read_text().strip()
+        except OSError:
+            continue
+    return saved_at
+
+
+def refuse_code_in_dumps(path: Path, frames: int) -> None:
+    """``refuse_code`` for every dump ``load_buffer(buffer, path, frames)`` may load."""
+    for dump, saved in _complete_dumps(path).items():
+        if saved == str(frames):
+            refuse_code(dump)
+
+
+def refuse_code(dump: Path) -> None:
+    """Raises ``CheckpointError`` naming the first file of ``dump`` whose loading could run code.
+
+    Only the files a dump of this project holds pass (``PLAIN_DATA_FILES``), and the pickles
+    TorchRL writes into it (``PICKLED_FILES``) only when ``pickletools`` finds no opcode in them
+    that imports or calls anything. Nothing is unpickled here.
+    """
+    for file in sorted(p for p in dump.rglob("*") if not p.is_dir()):
+        name = file.relative_to(dump)
+        if file.name in PICKLED_FILES:
+            reason = _code_in_pickle(file)
+            if reason is not None:
+                raise CheckpointError(
+                    f"replay buffer dump {dump}: refused, {name} {reason}; nothing in it was run"
+                )
+        elif not any(fnmatch.fnmatch(file.name, pattern) for pattern in PLAIN_DATA_FILES):
+            raise CheckpointError(
+                f"replay buffer dump {dump}: refused, {name} is none of the files a dump holds "
+                f"({', '.join(PLAIN_DATA_FILES + PICKLED_FILES)}); nothing in it was read"
+            )
+
+
+def _code_in_pickle(path: Path) -> str | None:
+    """Why loading the pickle at ``path`` could run code, or None when it is plain data."""
+    try:
+        for opcode, _, _ in pickletools.genops(path.read_bytes()):
+            if opcode.name in _CODE_OPCODES:
+                return f"is a pickle that would import or call code (opcode {opcode.name})"
+    except Exception as error:
+        return f"is not a readable pickle ({type(error).__name__}: {error})"
     return None

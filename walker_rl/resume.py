@@ -13,6 +13,7 @@ from typing import Any
 
 import yaml
 
+from walker_rl.buffer_dump import refuse_code_in_dumps
 from walker_rl.checkpoint import load_checkpoint
 from walker_rl.config import ConfigError, TrainConfig, load_train_config
 
@@ -72,6 +73,7 @@ def resume_run(run_dir: str | Path, overrides: Sequence[str]) -> tuple[TrainConf
     if not last.is_file():
         raise ConfigError(f"resume={run_dir}: no checkpoints/last.pt, nothing to resume")
     state = load_checkpoint(last)
+    refuse_code_in_dumps(run_dir / "checkpoints" / "buffer", state["progress"]["frames"])
     saved = state["config"]
     for key, value in parse_overrides(overrides).items():
         if key in MAY_CHANGE:
