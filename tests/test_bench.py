@@ -29,6 +29,8 @@ FIGURES = {
     "sb3_fps",
     "train_loop_fps_batch10",
     "train_loop_fps_compiled",
+    "default_loop_fps",
+    "sb3_fps_2_updates_per_frame",
     "flops_per_update_b100",
     "matmul_gflops_1024",
     "sampler_items",
@@ -57,6 +59,7 @@ RATIOS = {
     "compiled_vs_plain_b512",
     "train_loop_vs_sb3",
     "train_loop_compiled_vs_sb3",
+    "default_loop_vs_sb3_2_updates_per_frame",
     "update_gflops_vs_matmul_peak",
     "fade_vs_uniform_sample_time",
     "fade_vs_uniform_index_time",
@@ -185,3 +188,18 @@ def test_steady_rate_times_the_episodes_after_the_first_update():
     # a window under half of the run's frames falls back to the whole run
     assert measure.steady_rate(rows[:3], 100, 2000, 30.0) == 2000 / 30.0
     assert measure.steady_rate(rows[:1], 100, 2000, 30.0) == 2000 / 30.0
+
+
+def test_the_default_loop_figure_runs_what_python_train_py_runs(monkeypatch):
+    from walker_rl.bench import measure
+    from walker_rl.compose import compose_train_config
+
+    ran = []
+    monkeypatch.setattr(measure, "_steady_frames_per_second", lambda config: ran.append(config))
+    measure.default_loop_frames_per_second(measure.BenchSettings(e2e_frames=700))
+    (config,) = ran
+    default = compose_train_config()
+    assert config.total_frames == 700 and config.logger.backend == "none"
+    assert config.agent == default.agent and config.replay == default.replay
+    assert config.schedule == default.schedule and config.checkpoint == default.checkpoint
+    assert config.replay.sampler == "lap" and config.agent.updates_per_frame == 2

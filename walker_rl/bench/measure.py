@@ -28,6 +28,7 @@ from torchrl.envs import EnvBase
 
 from walker_rl.agent import TD3Agent, make_agent
 from walker_rl.bench.plain_td3 import PlainTD3
+from walker_rl.compose import compose_train_config
 from walker_rl.config import (
     DEFAULT_COMPILE_BACKEND,
     AgentConfig,
@@ -335,6 +336,27 @@ def train_loop_frames_per_second(
         agent=s.agent_config(),
         logger=LoggerConfig(backend="none"),
     )
+    return _steady_frames_per_second(config)
+
+
+def default_loop_frames_per_second(s: BenchSettings) -> float:
+    """``python train.py``'s own recipe end to end (conf/'s defaults: LAP replay, LayerNorm
+    critics, two updates per frame, checkpoint scoring), at the benchmark's sizes, timed as
+    ``train_loop_frames_per_second`` times its loop."""
+    config = compose_train_config(
+        [
+            f"total_frames={s.e2e_frames}",
+            f"threads={torch.get_num_threads()}",
+            f"agent.hidden_sizes=[{','.join(map(str, s.hidden_sizes))}]",
+            f"agent.batch_size={s.batch_size}",
+            "progress=false",
+            "logger=none",
+        ]
+    )
+    return _steady_frames_per_second(config)
+
+
+def _steady_frames_per_second(config: TrainConfig) -> float:
     with tempfile.TemporaryDirectory() as run_dir:
         start = time.perf_counter()
         summary = train(config, run_dir)
@@ -356,8 +378,9 @@ def steady_rate(
     return rate(frames, seconds)
 
 
-def sb3_frames_per_second(s: BenchSettings) -> float | None:
-    """Stable-Baselines3's TD3 with the same settings; None when it is not installed.
+def sb3_frames_per_second(s: BenchSettings, updates_per_frame: int = 1) -> float | None:
+    """Stable-Baselines3's TD3 with the same settings, ``updates_per_frame`` gradient steps
+    after each env step; None when it is not installed.
 
     Timed from its first update (after ``learning_starts`` frames) to the end, as our loop is.
     """
@@ -394,7 +417,7 @@ def sb3_frames_per_second(s: BenchSettings) -> float | None:
         tau=hp.tau,
         gamma=hp.gamma,
         train_freq=1,
-        gradient_steps=1,
+        gradient_steps=updates_per_frame,
         action_noise=noise,
         policy_delay=hp.policy_delay,
         target_policy_noise=hp.sigma_t,
