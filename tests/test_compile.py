@@ -23,6 +23,8 @@ from walker_rl.replay import make_replay_buffer
 from walker_rl.training import STORED_KEYS
 
 HP = AgentConfig(hidden_sizes=[32, 32])
+# the default recipe's learner (conf/learner/walker.yaml): LayerNorm critics, LAP's Huber loss
+WALKER_HP = AgentConfig(hidden_sizes=[32, 32], critic_layer_norm=True, critic_loss="huber")
 
 
 @pytest.fixture(scope="module")
@@ -44,29 +46,35 @@ def flat_parameters(agent: TD3Agent) -> torch.Tensor:
     return torch.cat([p.detach().flatten() for p in agent.loss.parameters()])
 
 
+@pytest.mark.parametrize("hp", [HP, WALKER_HP], ids=["td3", "walker"])
 @pytest.mark.parametrize("backend", COMPILE_BACKENDS)
-def test_compiled_update_matches_eager(normal_env, buffer, backend):
+def test_compiled_update_matches_eager(normal_env, buffer, backend, hp):
     torch.manual_seed(0)
-    eager = TD3Agent(24, normal_env.action_spec, HP)
+    eager = TD3Agent(24, normal_env.action_spec, hp)
     torch.manual_seed(0)
-    compiled = TD3Agent(24, normal_env.action_spec, HP, compile=True, compile_backend=backend)
+    compiled = TD3Agent(24, normal_env.action_spec, hp, compile=True, compile_backend=backend)
     assert torch.equal(flat_parameters(eager), flat_parameters(compiled))
     # inductor draws its own random numbers unless told to use eager's generator
     with torch._inductor.config.patch(fallback_random=True):
         for step in range(4):  # two critic-only and two critic + actor updates
             batch = buffer.sample(64)
+            eager_batch, compiled_batch = batch.clone(), batch.clone()
             torch.manual_seed(step)
-            eager_losses = eager.update(batch.clone())
+            eager_losses = eager.update(eager_batch)
             torch.manual_seed(step)
-            compiled_losses = compiled.update(batch.clone())
+            compiled_losses = compiled.update(compiled_batch)
             assert eager_losses.keys() == compiled_losses.keys()
             for name, value in eager_losses.items():
                 torch.testing.assert_close(compiled_losses[name], value, rtol=1e-5, atol=1e-6)
+            # the priorities a LAP buffer is given
+            torch.testing.assert_close(
+                compiled_batch["td_error"], eager_batch["td_error"], rtol=1e-5, atol=1e-6
+            )
     torch.testing.assert_close(
         flat_parameters(compiled), flat_parameters(eager), rtol=1e-5, atol=1e-6
     )
     assert not torch.equal(
-        flat_parameters(eager), flat_parameters(TD3Agent(24, normal_env.action_spec, HP))
+        flat_parameters(eager), flat_parameters(TD3Agent(24, normal_env.action_spec, hp))
     )
 
 
