@@ -5,7 +5,7 @@ defaults:
   - train_defaults
   - _self_
   - replay: uniform
-  - env: normal          # normal | hardcore (hardcore also picks replay=fade, as the paper)
+  - env: normal          # normal | hardcore (hardcore picks replay=fade, as the paper; learner=walker, lap)
   - learner: walker      # walker | td3 (the paper's schedules pick td3)
   - agent: td3           # td3 | fork (TD3-FORK's forward-looking actor, agent.fork.*)
   - schedule: walker     # walker | none | paper_values | linear | cosine | paper
