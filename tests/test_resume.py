@@ -446,14 +446,22 @@ def test_load_buffer_finds_a_dump_left_by_each_interrupted_step(tmp_path):
 # ---- a replay buffer dump is read without running code from it ----
 
 
-@pytest.mark.parametrize("planted", ["prefetch.pkl", "storage/pickle.pkl", "transform.t"])
+@pytest.mark.parametrize(
+    "planted", ["prefetch.pkl", "storage/pickle.pkl", "transform.t", "storage/linked"]
+)
 def test_load_buffer_refuses_a_dump_whose_loading_would_run_code(planted, tmp_path):
     from walker_rl.buffer_dump import load_buffer, save_buffer
 
     RunsCode.marker = tmp_path / "code_ran"
     path = tmp_path / "buffer"
     save_buffer(buffer_holding(100), path, 400)
-    (path / planted).write_bytes(pickle.dumps(RunsCode()))
+    if planted == "storage/linked":  # a folder outside the dump, holding a crafted pickle
+        outside = tmp_path / "outside"
+        outside.mkdir()
+        (outside / "pickle.pkl").write_bytes(pickle.dumps(RunsCode()))
+        (path / planted).symlink_to(outside, target_is_directory=True)
+    else:
+        (path / planted).write_bytes(pickle.dumps(RunsCode()))
     with pytest.raises(CheckpointError) as error:
         load_buffer(buffer_holding(0, 0), path, 400)
     message = str(error.value)

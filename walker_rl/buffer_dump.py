@@ -136,8 +136,15 @@ def refuse_code(dump: Path) -> None:
     TorchRL writes into it (``PICKLED_FILES``) only when ``pickletools`` finds no opcode in them
     that imports or calls anything. Nothing is unpickled here.
     """
-    for file in sorted(p for p in dump.rglob("*") if not p.is_dir()):
+    for file in sorted(dump.rglob("*")):
         name = file.relative_to(dump)
+        if file.is_symlink():  # its target, which rglob does not look into, would be read
+            raise CheckpointError(
+                f"replay buffer dump {dump}: refused, {name} is a symbolic link (a dump holds "
+                "none); nothing in it was read"
+            )
+        if file.is_dir():
+            continue
         if file.name in PICKLED_FILES:
             reason = _code_in_pickle(file)
             if reason is not None:
