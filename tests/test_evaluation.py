@@ -18,7 +18,8 @@ from walker_rl.evaluation import load_actor, run_episodes, summarize
 
 @pytest.fixture(scope="module")
 def trained_run(tmp_path_factory):
-    run_dir = tmp_path_factory.mktemp("trained")
+    # in a folder of its own: the plot test passes the parent, which holds this run only
+    run_dir = tmp_path_factory.mktemp("runs") / "trained"
     run_train(*TINY, run_dir=run_dir)
     return run_dir
 

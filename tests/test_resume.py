@@ -446,6 +446,36 @@ def test_load_buffer_finds_a_dump_left_by_each_interrupted_step(tmp_path):
 # ---- a replay buffer dump is read without running code from it ----
 
 
+CRAFTED_JSON = {
+    # a class of tensordict's registry whose loading calls a Tensor method the file names
+    "storage/meta.json": lambda meta: {
+        **meta,
+        "_type": "<class 'tensordict._lazy._TransposedTensorDict'>",
+    },
+    "storage/next/meta.json": lambda meta: {**meta, "reward": {"custom_op": "transpose"}},
+    "storage/storage_metadata.json": lambda meta: {**meta, "is_pytree": True},
+}
+
+
+@pytest.mark.parametrize("planted", sorted(CRAFTED_JSON))
+def test_load_buffer_refuses_json_that_makes_loading_do_more_than_map_tensors(planted, tmp_path):
+    from walker_rl.buffer_dump import load_buffer, save_buffer
+
+    path = tmp_path / "buffer"
+    save_buffer(buffer_holding(100), path, 400)
+    file = path / planted
+    if not file.exists():  # the small test buffer has no nested "next"
+        (file.parent).mkdir(exist_ok=True)
+        file.write_text(
+            json.dumps(
+                {"shape": [64], "device": "cpu", "_type": "<class 'tensordict._td.TensorDict'>"}
+            )
+        )
+    file.write_text(json.dumps(CRAFTED_JSON[planted](json.loads(file.read_text()))))
+    with pytest.raises(CheckpointError, match=f"refused, {planted} "):
+        load_buffer(buffer_holding(0, 0), path, 400)
+
+
 @pytest.mark.parametrize(
     "planted", ["prefetch.pkl", "storage/pickle.pkl", "transform.t", "storage/linked"]
 )
@@ -496,3 +526,29 @@ def test_a_dump_of_a_real_run_passes_and_a_crafted_one_stops_resume_in_one_line(
     assert result.stderr.count("\n") == 1
     assert not RunsCode.marker.exists()
     assert {p: p.read_bytes() for p in before} == before
+
+
+def test_resume_writes_through_no_link_planted_in_the_run_directory(tmp_path):
+    run = tmp_path / "run"
+    run_train(*SMALL, "total_episodes=2", run_dir=run)
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    (outside / "victim.txt").write_text("untouched\n")
+    # the fixed temporary names the atomic writes and the buffer dump once used
+    for name in (".episodes.csv.tmp", ".updates.csv.tmp", ".summary.json.tmp"):
+        (run / name).symlink_to(outside / "victim.txt")
+    (run / "checkpoints" / ".buffer.tmp").symlink_to(outside, target_is_directory=True)
+    (run / "evaluations.csv").unlink()
+    (run / "evaluations.csv").symlink_to(outside / "created.csv")  # appending would create it
+    result = subprocess.run(
+        [sys.executable, "train.py", f"resume={run}", "total_episodes=3"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr
+    assert sorted(p.name for p in outside.iterdir()) == ["victim.txt"]
+    assert (outside / "victim.txt").read_text() == "untouched\n"
+    assert [r["episode"] for r in episodes(run)] == ["1", "2", "3"]
+    assert not (run / "episodes.csv").is_symlink()

@@ -8,10 +8,13 @@ refuses one whose loading could run code from the files.
 from __future__ import annotations
 
 import fnmatch
+import json
 import pickletools
 import shutil
 import warnings
 from pathlib import Path
+
+from tensordict import TensorDict
 
 from walker_rl.checkpoint import CheckpointError
 
@@ -53,6 +56,9 @@ def save_buffer(buffer, path: Path, frames: int) -> None:
     tmp, old = (path.with_name(f".{path.name}.{suffix}") for suffix in ("tmp", "old"))
 
     def remove(dump: Path) -> None:
+        if dump.is_symlink():  # a link planted here: never write into its target
+            dump.unlink()
+            return
         # frames.txt first, so that a dump removed halfway never looks complete
         (dump / "frames.txt").unlink(missing_ok=True)
         shutil.rmtree(dump, ignore_errors=True)
@@ -80,10 +86,10 @@ def load_buffer(buffer, path: Path, frames: int) -> Path | None:
     whose loading could run code raises ``CheckpointError`` (``refuse_code``), reading nothing.
     """
     saved_at = _complete_dumps(path)
-    refuse_code_in_dumps(path, frames)
     for dump, saved in saved_at.items():
         if saved != str(frames):
             continue
+        refuse_code(dump)
         try:
             buffer.loads(dump)
         except Exception as error:
@@ -134,7 +140,10 @@ def refuse_code(dump: Path) -> None:
 
     Only the files a dump of this project holds pass (``PLAIN_DATA_FILES``), and the pickles
     TorchRL writes into it (``PICKLED_FILES``) only when ``pickletools`` finds no opcode in them
-    that imports or calls anything. Nothing is unpickled here.
+    that imports or calls anything. A tensordict ``meta.json`` must describe a plain
+    ``TensorDict`` of tensors (its ``_type`` picks the class that loads the folder, and some
+    classes call a method the file names), and the storage must not be a pytree (whose
+    metadata names paths to read). Nothing is unpickled here.
     """
     for file in sorted(dump.rglob("*")):
         name = file.relative_to(dump)
@@ -145,13 +154,18 @@ def refuse_code(dump: Path) -> None:
             )
         if file.is_dir():
             continue
+        reason = None
         if file.name in PICKLED_FILES:
             reason = _code_in_pickle(file)
-            if reason is not None:
-                raise CheckpointError(
-                    f"replay buffer dump {dump}: refused, {name} {reason}; nothing in it was run"
-                )
-        elif not any(fnmatch.fnmatch(file.name, pattern) for pattern in PLAIN_DATA_FILES):
+        elif file.name in _JSON_CHECKS:
+            reason = _JSON_CHECKS[file.name](file)
+        if reason is not None:
+            raise CheckpointError(
+                f"replay buffer dump {dump}: refused, {name} {reason}; nothing in it was run"
+            )
+        if file.name not in PICKLED_FILES and not any(
+            fnmatch.fnmatch(file.name, pattern) for pattern in PLAIN_DATA_FILES
+        ):
             raise CheckpointError(
                 f"replay buffer dump {dump}: refused, {name} is none of the files a dump holds "
                 f"({', '.join(PLAIN_DATA_FILES + PICKLED_FILES)}); nothing in it was read"
@@ -167,3 +181,38 @@ def _code_in_pickle(path: Path) -> str | None:
     except Exception as error:
         return f"is not a readable pickle ({type(error).__name__}: {error})"
     return None
+
+
+_TENSOR_ENTRY_KEYS = {"device", "shape", "dtype", "is_nested"}  # one memory-mapped tensor
+_TENSORDICT_ENTRY = {"type": "TensorDict"}  # a nested TensorDict, in its own folder
+
+
+def _meta_json_problem(path: Path) -> str | None:
+    """Why tensordict's loading of this ``meta.json`` could do more than map tensors."""
+    try:
+        meta = json.loads(path.read_text())
+    except (OSError, ValueError) as error:
+        return f"is not readable JSON ({type(error).__name__})"
+    if not isinstance(meta, dict) or meta.get("_type") != str(TensorDict):
+        return f"names another class than {TensorDict.__name__} to load it with"
+    for key, entry in meta.items():
+        if key in ("_type", "shape", "device"):
+            continue
+        plain_tensor = isinstance(entry, dict) and set(entry) <= _TENSOR_ENTRY_KEYS
+        if not plain_tensor and entry != _TENSORDICT_ENTRY:
+            return f"describes {key!r} as something other than a tensor or a TensorDict"
+    return None
+
+
+def _storage_metadata_problem(path: Path) -> str | None:
+    """Why TorchRL's loading of this storage metadata could read files outside the dump."""
+    try:
+        metadata = json.loads(path.read_text())
+    except (OSError, ValueError) as error:
+        return f"is not readable JSON ({type(error).__name__})"
+    if not isinstance(metadata, dict) or metadata.get("is_pytree", False) is not False:
+        return "describes a pytree storage, whose metadata names the paths it reads"
+    return None
+
+
+_JSON_CHECKS = {"meta.json": _meta_json_problem, "storage_metadata.json": _storage_metadata_problem}

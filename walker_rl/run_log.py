@@ -15,6 +15,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from walker_rl.atomic_files import replace_file
 from walker_rl.config import SCHEDULED_PARAMS
 
 SOLVED_RETURN = 300.0  # BipedalWalker's "solved" threshold
@@ -122,9 +123,8 @@ def _fmt(value: Any) -> Any:
 
 
 def write_json_atomic(path: Path, data: dict[str, Any]) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(data, indent=2) + "\n")
-    os.replace(tmp, path)
+    text = json.dumps(data, indent=2) + "\n"
+    replace_file(path, lambda file: file.write(text))
 
 
 def write_summary(path: Path, summary: Summary) -> None:
@@ -162,14 +162,17 @@ def truncate_csv(path: str | Path, column: str, last: float) -> None:
     """
     path = Path(path)
     if not path.is_file():
+        if path.is_symlink():  # a link to nothing readable holds no rows; appending would
+            path.unlink()  # create its target
         return
     with open(path, newline="") as file:
         reader = csv.DictReader(file)
         fields = reader.fieldnames or []
         rows = [row for row in reader if float(row[column]) <= last]
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "w", newline="") as file:
+
+    def write(file) -> None:
         writer = csv.DictWriter(file, fieldnames=fields)
         writer.writeheader()
         writer.writerows(rows)
-    os.replace(tmp, path)
+
+    replace_file(path, write)
