@@ -55,15 +55,20 @@ def whole_and_resumed(*overrides: str, tmp_path: Path) -> tuple[Path, Path]:
     whole, split = tmp_path / "whole", tmp_path / "split"
     run_train(*overrides, "total_episodes=4", run_dir=whole)
     run_train(*overrides, "total_episodes=2", run_dir=split)
-    result = subprocess.run(
-        [sys.executable, "train.py", f"resume={split}", "total_episodes=4"],
+    result = resume_train(split, "total_episodes=4")
+    assert result.returncode == 0, result.stderr
+    return whole, split
+
+
+def resume_train(run_dir: Path, *overrides: str) -> subprocess.CompletedProcess:
+    """``python train.py resume=RUN_DIR OVERRIDES`` in a subprocess, as a user runs it."""
+    return subprocess.run(
+        [sys.executable, "train.py", f"resume={run_dir}", *overrides],
         cwd=ROOT,
         capture_output=True,
         text=True,
         timeout=300,
     )
-    assert result.returncode == 0, result.stderr
-    return whole, split
 
 
 def assert_same_optimizer_moments(a: dict, b: dict, names: tuple[str, ...]) -> None:

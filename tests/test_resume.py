@@ -17,7 +17,14 @@ from pathlib import Path
 
 import pytest
 import torch
-from conftest import ROOT, TINY, assert_same_optimizer_moments, run_train, whole_and_resumed
+from conftest import (
+    ROOT,
+    TINY,
+    assert_same_optimizer_moments,
+    resume_train,
+    run_train,
+    whole_and_resumed,
+)
 
 from walker_rl.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 
@@ -514,13 +521,7 @@ def test_a_dump_of_a_real_run_passes_and_a_crafted_one_stops_resume_in_one_line(
     RunsCode.marker = tmp_path / "code_ran"
     (dump / "prefetch.pkl").write_bytes(pickle.dumps(RunsCode()))
     before = {p: p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()}
-    result = subprocess.run(
-        [sys.executable, "train.py", f"resume={tmp_path}", "total_episodes=4"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    result = resume_train(tmp_path, "total_episodes=4")
     assert result.returncode == 2
     assert result.stderr.startswith(f"error: replay buffer dump {dump}: refused, prefetch.pkl ")
     assert result.stderr.count("\n") == 1
@@ -540,13 +541,7 @@ def test_resume_writes_through_no_link_planted_in_the_run_directory(tmp_path):
     (run / "checkpoints" / ".buffer.tmp").symlink_to(outside, target_is_directory=True)
     (run / "evaluations.csv").unlink()
     (run / "evaluations.csv").symlink_to(outside / "created.csv")  # appending would create it
-    result = subprocess.run(
-        [sys.executable, "train.py", f"resume={run}", "total_episodes=3"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    result = resume_train(run, "total_episodes=3")
     assert result.returncode == 0, result.stderr
     assert sorted(p.name for p in outside.iterdir()) == ["victim.txt"]
     assert (outside / "victim.txt").read_text() == "untouched\n"
