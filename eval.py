@@ -36,6 +36,6 @@ def main(cfg: DictConfig) -> float:
 
 
 if __name__ == "__main__":
-    exit_on_bad_command_line(Path(__file__).resolve().parent.joinpath("conf", "eval"))
+    exit_on_bad_command_line(Path(__file__).resolve().parent.joinpath("conf", "eval"), EvalConfig)
     quiet_library_logs()
     main()

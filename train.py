@@ -14,7 +14,7 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from walker_rl.cli import exit_on_bad_command_line, quiet_library_logs
-from walker_rl.config import ConfigError, load_train_config, register_defaults
+from walker_rl.config import ConfigError, TrainConfig, load_train_config, register_defaults
 
 register_defaults()
 
@@ -97,7 +97,7 @@ def main(cfg: DictConfig) -> float | None:
 
 
 if __name__ == "__main__":
-    exit_on_bad_command_line(Path(__file__).resolve().parent.joinpath("conf"))
+    exit_on_bad_command_line(Path(__file__).resolve().parent.joinpath("conf"), TrainConfig)
     quiet_library_logs()
     try:
         main()

@@ -49,6 +49,44 @@ def test_unknown_group_option_is_one_line(args, expected, tmp_path):
     assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
 
 
+@pytest.mark.parametrize(
+    "script,arg,expected",
+    [
+        ("train.py", "total_episode=3", "total_episode: unknown key; allowed under the top "),
+        ("train.py", "agent.foo=1", "agent.foo: unknown key; allowed under agent: actor_layer"),
+        ("train.py", "schedule.sigma_a.horizon=2", "schedule.sigma_a.horizon: unknown key; "),
+        ("eval.py", "episode=3", "episode: unknown key; allowed under the top level: checkpoint"),
+    ],
+)
+def test_unknown_key_is_one_line(script, arg, expected, tmp_path):
+    run_dir = tmp_path / "run"
+    result = run(script, arg, "checkpoint=nowhere.pt", f"hydra.run.dir={run_dir}")
+    assert result.returncode == 2
+    assert result.stderr.startswith(f"error: {expected}")
+    assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
+    assert not run_dir.exists()
+
+
+@pytest.mark.parametrize(
+    "arg",
+    [
+        "env.recipe.lr=0.001",
+        "schedule.sigma_a.horizon_scale=0.5",
+        "agent.fork.horizon=3",
+        "env=hardcore",
+        "hydra/launcher=joblib",
+        "hydra.launcher.n_jobs=2",
+        "+extra=1",
+        "experiment=paper_normal",
+        "learner=td3",
+    ],
+)
+def test_known_keys_and_hydra_syntax_pass_the_key_check(arg):
+    from walker_rl.config import TrainConfig
+
+    assert command_line_error([arg], CONF_DIR, TrainConfig) is None
+
+
 def test_unwritable_run_dir_is_one_line(tmp_path):
     blocker = tmp_path / "a_file"
     blocker.write_text("not a directory")

@@ -254,7 +254,7 @@ TRAIN_OUT_OF_RANGE = {
     "schedule.sigma_a.end": ["-1"],
     "schedule.sigma_t.end": ["-1"],
     "schedule.min_reward.end": ["3"],
-    "schedule.batch_size.end": ["0", "2000000"],
+    "schedule.batch_size.end": ["0", "2000000", "100.5"],
     "schedule.updates_per_frame.end": ["0"],
     "logger.backend": ["stdout"],
     "logger.update_every": ["0"],

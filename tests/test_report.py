@@ -1,5 +1,7 @@
 """The variant table: medians, IQM with a bootstrap interval, censored runs, best.pt scores."""
 
+import shutil
+
 import pytest
 from conftest import ROOT
 
@@ -61,3 +63,27 @@ def test_the_long_table_counts_falls_after_300_and_finds_solved(tmp_path):
     # avg100 reaches 300 at episode 100 (200 + 100), the first episode with 100 behind it
     assert walking.endswith("| 20 | 1 of 110 | 249.0 | - | 330.0 | 100 | 130 |")
     assert falling.endswith("| - | - | - | - | -100.0 | not by 4 | 4 |")
+
+
+def test_a_run_still_in_its_first_episode_is_skipped_by_name(tmp_path, capsys):
+    sweep = tmp_path / "sweep"
+    sweep.mkdir()
+    finished = sweep / "0"
+    finished.mkdir()
+    for log in ("episodes.csv", "summary.json"):
+        shutil.copy(CONTROL / "seed1" / log, finished / log)
+    starting = sweep / "2"
+    starting.mkdir()
+    (starting / "episodes.csv").write_text("episode,frames,return\n")  # no summary.json yet
+    assert main([str(sweep)]) == 0
+    captured = capsys.readouterr()
+    assert f"skipped {starting}: no summary.json yet" in captured.err
+    assert f"| {finished} | 60 |" in captured.out  # seed 1 of the control: 300 at episode 60
+    assert str(starting) not in captured.out
+    assert main(["--compare", str(starting)]) == 2  # nothing left to tabulate
+
+
+def test_compare_and_long_are_one_or_the_other():
+    with pytest.raises(SystemExit) as stop:
+        main(["--compare", "--long", str(CONTROL)])
+    assert stop.value.code == 2

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import torch
 from tensordict import TensorDictBase
+from torchrl.data import TensorDictReplayBuffer
 from torchrl.envs import EnvBase
 from tqdm import tqdm
 
@@ -91,7 +92,7 @@ class Bookkeeping:
         env: EnvBase,
         agent: TD3Agent,
         clip: MinRewardClip,
-        buffer,
+        buffer: TensorDictReplayBuffer,
         schedule: ScheduleHook,
         summary: Summary,
         tracker: EpisodeTracker,

@@ -15,6 +15,7 @@ import warnings
 from pathlib import Path
 
 from tensordict import TensorDict
+from torchrl.data import TensorDictReplayBuffer
 
 from walker_rl.checkpoint import CheckpointError
 
@@ -44,7 +45,7 @@ _CODE_OPCODES = frozenset(
 )
 
 
-def save_buffer(buffer, path: Path, frames: int) -> None:
+def save_buffer(buffer: TensorDictReplayBuffer, path: Path, frames: int) -> None:
     """Dumps the replay buffer beside the checkpoints, replacing the old dump only when done.
 
     The dump records the frame count of the ``last.pt`` written with it in ``frames.txt``,
@@ -77,7 +78,7 @@ def save_buffer(buffer, path: Path, frames: int) -> None:
     remove(old)
 
 
-def load_buffer(buffer, path: Path, frames: int) -> Path | None:
+def load_buffer(buffer: TensorDictReplayBuffer, path: Path, frames: int) -> Path | None:
     """Loads the dump written with the checkpoint at ``frames``; returns where it was found.
 
     Besides ``path`` it looks where ``save_buffer`` leaves a dump when cut short

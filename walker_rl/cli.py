@@ -1,6 +1,7 @@
 """Checks of a ``train.py``/``eval.py`` command line that Hydra would otherwise report in
-several lines of its own: an unknown config-group option and an output directory that
-cannot be written. Each problem is one line naming the key, the value and what is allowed.
+several lines of its own: an unknown key, an unknown config-group option and an output
+directory that cannot be written. Each problem is one line naming the key, the value and
+what is allowed.
 Also ``quiet_library_logs``, which keeps TorchRL's INFO lines out of a run's output.
 """
 
@@ -10,8 +11,10 @@ import logging
 import os
 import sys
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from pathlib import Path
+
+from walker_rl.config import unknown_key_error
 
 # keys whose value is a directory the run writes into
 OUTPUT_DIR_KEYS = ("hydra.run.dir", "hydra.sweep.dir", "resume")
@@ -54,10 +57,36 @@ def _unwritable(directory: Path) -> str | None:
     return None
 
 
-def command_line_error(argv: Sequence[str], conf_dir: Path) -> str | None:
-    """The first problem of ``argv`` (overrides as typed), or None."""
+def _unknown_override_key(argv: Sequence[str], groups: Collection[str], config: type) -> str | None:
+    """The error for the first override that sets a key ``config`` does not have, or None.
+
+    Group choices (``env=hardcore``, ``hydra/launcher=joblib``), Hydra's own keys, package
+    overrides (``a@b=c``) and additions or deletions (``+key=``, ``~key``) are left to Hydra
+    and to ``load_config``.
+    """
+    for arg in argv:
+        if arg.startswith(("-", "+", "~")) or "=" not in arg:
+            continue
+        key = arg.partition("=")[0]
+        if key in groups or key.split(".")[0] == "hydra" or "/" in key or "@" in key:
+            continue
+        error = unknown_key_error(key, config)
+        if error:
+            return error
+    return None
+
+
+def command_line_error(
+    argv: Sequence[str], conf_dir: Path, config: type | None = None
+) -> str | None:
+    """The first problem of ``argv`` (overrides as typed), or None. With ``config`` (the
+    entry point's ``TrainConfig`` or ``EvalConfig``), a key it does not have is one too."""
     groups = group_options(conf_dir)
     overrides = _overrides(argv)
+    if config is not None:
+        error = _unknown_override_key(argv, groups, config)
+        if error:
+            return error
     for key, value in overrides:
         if key not in groups:
             continue
@@ -91,9 +120,11 @@ def quiet_library_logs() -> None:
         logging.getLogger("torchrl").setLevel(level)
 
 
-def exit_on_bad_command_line(conf_dir: Path, argv: Sequence[str] | None = None) -> None:
+def exit_on_bad_command_line(
+    conf_dir: Path, config: type | None = None, argv: Sequence[str] | None = None
+) -> None:
     """Prints ``error: ...`` and exits 2 when ``argv`` has a problem Hydra would report."""
-    error = command_line_error(sys.argv[1:] if argv is None else argv, conf_dir)
+    error = command_line_error(sys.argv[1:] if argv is None else argv, conf_dir, config)
     if error:
         print(f"error: {error}", file=sys.stderr)
         sys.exit(2)

@@ -11,7 +11,7 @@ import dataclasses
 import math
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
@@ -271,7 +271,7 @@ class WandbConfig:
 class CheckpointConfig:
     every_episodes: int = 10  # write checkpoints/last.pt every this many episodes (and at the end)
     # Also dump the replay buffer (checkpoints/buffer/) at the end of the run or on an
-    # interrupt, so that a resumed run continues with it; see the README for its cost.
+    # interrupt, so that a resumed run continues with it; docs/usage.md gives its cost.
     save_buffer: bool = False
     # Policy checkpoints: at each new best 10-episode training average the actor plays up to
     # this many noise-free episodes; its score is the worst of them (scoring stops once one
@@ -353,7 +353,7 @@ class TrainConfig:
             "sigma_a": lambda key, value: _at_least(key, value, 0.0),
             "sigma_t": lambda key, value: _at_least(key, value, 0.0),
             "min_reward": lambda key, value: _at_most(key, value, 0.0),
-            "batch_size": lambda key, value: _at_least(key, value, 1),
+            "batch_size": _whole_number_at_least_one,
         }
         for name, check in end_checks.items():
             end = getattr(self.schedule, name).end
@@ -465,6 +465,12 @@ def _at_most(key: str, value: float, bound: float) -> None:
         raise ConfigError(f"{key}={_show(value)}: must be <= {_show(bound)}")
 
 
+def _whole_number_at_least_one(key: str, value: float) -> None:
+    _at_least(key, value, 1)
+    if not float(value).is_integer():
+        raise ConfigError(f"{key}={_show(value)}: must be a whole number")
+
+
 def _finite(key: str, value: float) -> None:
     if not math.isfinite(value):
         raise ConfigError(f"{key}={_show(value)}: must be a finite number")
@@ -486,21 +492,46 @@ def from_mapping(cls: type[T], data: Mapping[str, Any], prefix: str = "") -> T:
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - names)
     if unknown:
-        raise ConfigError(
-            f"{prefix}{unknown[0]}: unknown key; allowed under {prefix or 'the top level'}: "
-            f"{', '.join(sorted(names))}"
-        )
+        raise ConfigError(unknown_key_message(prefix, unknown[0], names))
     kwargs = {name: _convert(hints[name], data[name], f"{prefix}{name}") for name in data}
     return cls(**kwargs)
+
+
+def unknown_key_message(prefix: str, key: str, names: Iterable[str]) -> str:
+    """The one-line error for ``{prefix}{key}``, a key that is not one of ``names``."""
+    return (
+        f"{prefix}{key}: unknown key; allowed under {prefix.rstrip('.') or 'the top level'}: "
+        f"{', '.join(sorted(names))}"
+    )
+
+
+def unknown_key_error(key: str, cls: type) -> str | None:
+    """Why the dotted ``key`` (as typed on a command line) names no setting of dataclass
+    ``cls``, or None if it does. Keys below a list or a free-form mapping are not checked."""
+    prefix = ""
+    for part in key.split("."):
+        if not dataclasses.is_dataclass(cls):
+            return None
+        hints = typing.get_type_hints(cls)
+        if part not in hints:
+            return unknown_key_message(prefix, part, (f.name for f in dataclasses.fields(cls)))
+        cls = _without_none(hints[part])
+        prefix += f"{part}."
+    return None
+
+
+def _without_none(hint: Any) -> Any:
+    """``X`` for ``X | None``; any other hint as it is."""
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        options = [a for a in typing.get_args(hint) if a is not type(None)]
+        return options[0]
+    return hint
 
 
 def _convert(hint: Any, value: Any, key: str) -> Any:
     origin = typing.get_origin(hint)
     if origin in (typing.Union, types.UnionType):
-        options = [a for a in typing.get_args(hint) if a is not type(None)]
-        if value is None:
-            return None
-        return _convert(options[0], value, key)
+        return None if value is None else _convert(_without_none(hint), value, key)
     if dataclasses.is_dataclass(hint):
         if not isinstance(value, Mapping):
             raise ConfigError(f"{key}={value}: must be a group of keys, not a single value")

@@ -83,10 +83,14 @@ def _rows(cls: type, prefix: str) -> list[tuple[str, str, str]]:
     return rows
 
 
+PIPE_IN_A_CELL = "\\|"  # a literal | inside a markdown table cell
+
+
 def _table(rows: list[tuple[str, str, str]]) -> str:
     lines = ["| key | default | meaning |", "|---|---|---|"]
     for key, default, meaning in rows:
-        lines.append(f"| `{key}` | `{default}` | {meaning.replace('|', '/')} |")
+        escaped = meaning.replace("|", PIPE_IN_A_CELL)
+        lines.append(f"| `{key}` | `{default}` | {escaped} |")
     return "\n".join(lines)
 
 

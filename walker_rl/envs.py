@@ -4,8 +4,10 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from functools import partial
+from typing import Any
 
 import gymnasium as gym
+import numpy as np
 import torch
 from torchrl.envs import (
     Compose,
@@ -46,7 +48,7 @@ class SeedEachEpisode(gym.Wrapper):
         self.base_seed = base_seed
         self.episodes = 0  # resets done since base_seed was set
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[Any, dict]:
         if seed is not None:
             self.base_seed, self.episodes = int(seed), 0
         self.env.close()
@@ -109,6 +111,6 @@ def episode_seeder(env: TransformedEnv) -> SeedEachEpisode:
     return env.base_env._env
 
 
-def render_frame(env: TransformedEnv):
+def render_frame(env: TransformedEnv) -> np.ndarray:
     """The current RGB frame of an env made with ``render=True``."""
     return env.base_env._env.render()

@@ -64,7 +64,9 @@ def actor_from_checkpoint(
     return actor.eval()
 
 
-def load_actor(path: str | Path, device: str | torch.device = "cpu"):
+def load_actor(
+    path: str | Path, device: str | torch.device = "cpu"
+) -> tuple[TensorDictModule, dict[str, Any]]:
     """``(actor, checkpoint state)`` from a ``.pt`` file or a run directory."""
     state = load_checkpoint(resolve_checkpoint(path), map_location=device)
     return actor_from_checkpoint(state, device), state

@@ -15,7 +15,7 @@ import argparse
 import json
 import statistics
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from walker_rl.plot import find_runs
@@ -28,6 +28,18 @@ def run_rows(runs: Sequence[Path]) -> list[dict]:
         summary = json.loads((run / "summary.json").read_text())
         rows.append({"run": str(run), **summary})
     return rows
+
+
+def summarised(runs: Sequence[Path]) -> list[Path]:
+    """The runs that have a ``summary.json`` (written when a run's first episode ends); each
+    one left out is named on stderr. Raises FileNotFoundError when none is left."""
+    kept = [run for run in runs if (run / "summary.json").is_file()]
+    for run in runs:
+        if run not in kept:
+            print(f"skipped {run}: no summary.json yet (first episode not ended)", file=sys.stderr)
+    if not kept:
+        raise FileNotFoundError(f"no run with a summary.json among {', '.join(map(str, runs))}")
+    return kept
 
 
 def markdown_table(rows: Sequence[dict]) -> str:
@@ -81,7 +93,7 @@ def interquartile_mean(values: Sequence[float]) -> float:
 
 def bootstrap_interval(
     values: Sequence[float],
-    statistic=interquartile_mean,
+    statistic: Callable[[Sequence[float]], float] = interquartile_mean,
     resamples: int = 5000,
     confidence: float = 0.95,
     seed: int = 0,
@@ -183,12 +195,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("paths", nargs="+", help="run directories or folders of runs")
-    parser.add_argument(
+    table = parser.add_mutually_exclusive_group()
+    table.add_argument(
         "--compare",
         action="store_true",
         help="one row per folder (a variant's seeds) instead of one per run",
     )
-    parser.add_argument(
+    table.add_argument(
         "--long",
         action="store_true",
         help="one row per run on what came after its first 300: falls, avg100, solved",
@@ -202,9 +215,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         if args.compare:
-            variants = {str(path): find_runs([path]) for path in args.paths}
+            variants = {str(path): summarised(find_runs([path])) for path in args.paths}
         else:
             runs = find_runs(args.paths)
+            if not args.long:
+                runs = summarised(runs)
     except FileNotFoundError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

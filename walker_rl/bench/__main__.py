@@ -18,6 +18,7 @@ import subprocess
 import sys
 import time
 import warnings
+from collections.abc import Callable
 from dataclasses import asdict
 from datetime import date, datetime, timezone
 from pathlib import Path
@@ -44,7 +45,9 @@ QUICK = BenchSettings(
 SECTIONS = ("env", "updates", "end_to_end", "arithmetic", "samplers")
 
 
-def run_all(s: BenchSettings, log=print, sections: tuple[str, ...] = SECTIONS) -> dict:
+def run_all(
+    s: BenchSettings, log: Callable[[str], None] = print, sections: tuple[str, ...] = SECTIONS
+) -> dict:
     """The benchmark's figures of ``sections`` (all by default), as one JSON-ready dict."""
     figures: dict[str, float | None] = {}
 
