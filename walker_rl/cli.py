@@ -29,14 +29,13 @@ def group_options(conf_dir: Path) -> dict[str, list[str]]:
     }
 
 
+def _assignments(argv: Sequence[str]) -> list[tuple[str, str]]:
+    """``(key, value)`` of each ``key=value`` of ``argv``, the key as typed (``+``/``~`` kept)."""
+    return [arg.partition("=")[::2] for arg in argv if not arg.startswith("-") and "=" in arg]
+
+
 def _overrides(argv: Sequence[str]) -> list[tuple[str, str]]:
-    pairs = []
-    for arg in argv:
-        if arg.startswith("-") or "=" not in arg:
-            continue
-        key, _, value = arg.partition("=")
-        pairs.append((key.lstrip("+~"), value))
-    return pairs
+    return [(key.lstrip("+~"), value) for key, value in _assignments(argv)]
 
 
 def _sweep_values(value: str) -> list[str]:
@@ -64,10 +63,9 @@ def _unknown_override_key(argv: Sequence[str], groups: Collection[str], config: 
     overrides (``a@b=c``) and additions or deletions (``+key=``, ``~key``) are left to Hydra
     and to ``load_config``.
     """
-    for arg in argv:
-        if arg.startswith(("-", "+", "~")) or "=" not in arg:
+    for key, _ in _assignments(argv):
+        if key.startswith(("+", "~")):
             continue
-        key = arg.partition("=")[0]
         if key in groups or key.split(".")[0] == "hydra" or "/" in key or "@" in key:
             continue
         error = unknown_key_error(key, config)
