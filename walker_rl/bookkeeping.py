@@ -22,9 +22,10 @@ from tqdm import tqdm
 
 from walker_rl.agent import TD3Agent
 from walker_rl.buffer_dump import save_buffer
-from walker_rl.checkpoint import save_checkpoint
+from walker_rl.checkpoint import load_checkpoint, save_checkpoint
 from walker_rl.config import TrainConfig
 from walker_rl.envs import CLIPPED_RETURN, FALL_REWARD, RAW_RETURN, RAW_REWARD
+from walker_rl.evaluation import actor_from_checkpoint
 from walker_rl.knobs import read_knobs
 from walker_rl.loggers import make_logger
 from walker_rl.networks import xavier_reinit_
@@ -82,7 +83,8 @@ def parameters_finite(agent: TD3Agent) -> bool:
 class Bookkeeping:
     """The records of one run in ``run_dir``: its logs, checkpoints, summary and progress bar.
 
-    ``frames`` is where the run starts (0, or a resumed checkpoint's frame count).
+    ``frames`` is where the run starts (0, or a resumed checkpoint's frame count); a resumed
+    run passes its checkpoint as ``resume``, from which ``best.pt``'s selector continues.
     """
 
     def __init__(
@@ -97,6 +99,7 @@ class Bookkeeping:
         summary: Summary,
         tracker: EpisodeTracker,
         frames: int,
+        resume: dict | None = None,
     ) -> None:
         self.cfg, self.run_dir, self.checkpoints = cfg, run_dir, run_dir / "checkpoints"
         self.agent, self.clip, self.buffer, self.schedule = agent, clip, buffer, schedule
@@ -107,11 +110,10 @@ class Bookkeeping:
         self.update_rows: list[dict[str, float]] = []
         self.episode_log = CsvLog(run_dir / "episodes.csv")
         self.selector = BestActorSelector(
-            cfg.env.terrain,
-            cfg.checkpoint.best_eval_episodes,
-            run_dir / "evaluations.csv",
-            best_score=summary.best_score,
+            cfg.env.terrain, cfg.checkpoint.best_eval_episodes, run_dir / "evaluations.csv"
         )
+        if resume is not None:
+            self.resume_selector(resume)
         self.config_dict = asdict(cfg)
         self.metrics = make_logger(
             cfg.logger.backend, run_dir, cfg.wandb, self.config_dict, agent.METRICS
@@ -124,6 +126,17 @@ class Bookkeeping:
             disable=not cfg.progress,
             mininterval=1,
         )
+
+    def resume_selector(self, resume: dict) -> None:
+        """The selector continues with the rounds and incumbent ``resume`` recorded."""
+        if "selection" in resume:
+            self.selector.load_state_dict(resume["selection"], like=self.agent.actor)
+            return
+        best = self.checkpoints / "best.pt"  # a checkpoint written before rounds were recorded
+        if self.summary.best_episode is not None and best.is_file():
+            device = next(self.agent.actor.parameters()).device
+            self.selector.incumbent = actor_from_checkpoint(load_checkpoint(best), device)
+            self.selector.best_score = self.summary.best_score
 
     def checkpoint_state(self, frames: int, update_credit: float) -> dict:
         """What ``last.pt`` and ``best.pt`` hold: everything a resume continues from."""
@@ -140,6 +153,7 @@ class Bookkeeping:
                 "update_credit": update_credit,
                 "recent_returns": list(self.tracker.last100),
             },
+            "selection": self.selector.state_dict(),
             "rng": rng_state(),
         }
 

@@ -33,6 +33,7 @@ SCHEDULED_PARAMS = (
 LOGGERS = ("csv", "none", "wandb", "tensorboard")
 WANDB_MODES = ("online", "offline", "disabled")
 COMPILE_BACKENDS = ("aot_eager", "inductor")
+MAX_SELECTION_EPISODES = 1000  # best.pt's scoring rounds each take this many env seeds
 DEFAULT_COMPILE_BACKEND = "inductor"
 
 
@@ -273,15 +274,16 @@ class CheckpointConfig:
     # Also dump the replay buffer (checkpoints/buffer/) at the end of the run or on an
     # interrupt, so that a resumed run continues with it; docs/usage.md gives its cost.
     save_buffer: bool = False
-    # Policy checkpoints: at each new best 10-episode training average the actor plays up to
-    # this many noise-free episodes; its score is the worst of them (scoring stops once one
-    # cannot beat best.pt) and best.pt keeps the best-scoring actor (evaluations.csv). 0: best.pt
-    # is the state at the best training average, which can hold an actor its last updates broke.
+    # Policy checkpoints: at each new best 10-episode training average the actor and best.pt's
+    # actor play this many noise-free episodes, drawn anew each time (at most 1000); best.pt
+    # takes the actor if its worst return is the higher (evaluations.csv). 0: best.pt is the
+    # state at the best training average, which can hold an actor its last updates broke.
     best_eval_episodes: int = 5
 
     def __post_init__(self) -> None:
         _at_least("checkpoint.every_episodes", self.every_episodes, 1)
         _at_least("checkpoint.best_eval_episodes", self.best_eval_episodes, 0)
+        _at_most("checkpoint.best_eval_episodes", self.best_eval_episodes, MAX_SELECTION_EPISODES)
 
 
 @dataclass

@@ -4,46 +4,71 @@ The 10-episode training average lags the weights: the episodes behind it were pl
 noise by the actors of earlier updates, so a run can reach its best average just as its
 latest updates break the actor (docs/results.md traces one). So at each new best training
 average the actor is scored, TD7-style (Fujimoto et al. 2023): its score is the worst return
-of ``episodes`` noise-free episodes on fixed seeds, scoring stops at the first episode that
-cannot beat ``best.pt``'s score, and ``best.pt`` is replaced only by a higher score.
+of ``episodes`` noise-free episodes.
+
+Each scoring is a round between the candidate and the actor ``best.pt`` holds (the incumbent),
+on the same episodes, drawn anew for every round. Against a score kept from an earlier round
+on fixed episodes, a fragile actor that happened to walk those few episodes would win and stay
+(docs/results.md shows one that then fell in 10 of 20 evaluation episodes); in rounds it has to
+walk fresh episodes again each time a new candidate comes.
 """
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from pathlib import Path
 
 from tensordict.nn import TensorDictModule
 
+from walker_rl.config import MAX_SELECTION_EPISODES
 from walker_rl.evaluation import run_episodes
 from walker_rl.run_log import CsvLog
 
 # Selection episodes start from seeds no training episode (seed + k) or eval.py default
 # (1000 + i) uses in practice, so eval.py scores best.pt on episodes it was not chosen on.
 SELECTION_SEED = 2_000_000
+SEEDS_PER_ROUND = MAX_SELECTION_EPISODES  # round r plays SELECTION_SEED + r * SEEDS_PER_ROUND + i
 
 SELECTION_COLUMNS = (
     "episode",  # the training episode whose 10-episode average was a new best
     "frames",
     "avg10",
-    "score",  # the worst raw return of the episodes played
+    "round",  # 0, 1, ...: which episodes were played (selection_seeds)
+    "score",  # the candidate's worst raw return of the episodes it played
     "mean_return",  # their mean
-    "played",  # episodes played (fewer than asked when one could not beat best.pt)
-    "seconds",  # wall time the scoring took
-    "kept",  # 1 when this actor became best.pt
+    "played",  # episodes played (fewer than asked once one could not beat the incumbent)
+    "incumbent_score",  # best.pt's worst return on the same episodes (empty: no best.pt yet)
+    "incumbent_mean_return",
+    "seconds",  # wall time the round took
+    "kept",  # 1 when the candidate became best.pt
 )
 
 
+def selection_seeds(round_index: int, episodes: int) -> list[int]:
+    """The env seeds of one scoring round: ``episodes`` of them, none shared with another."""
+    if not 0 <= episodes <= SEEDS_PER_ROUND:
+        raise ValueError(f"episodes={episodes}: must be between 0 and {SEEDS_PER_ROUND}")
+    first = SELECTION_SEED + round_index * SEEDS_PER_ROUND
+    return list(range(first, first + episodes))
+
+
 class BestActorSelector:
-    """Scores the actor at each new best training average; says whether ``best.pt`` takes it.
+    """At each new best training average, plays the candidate against ``best.pt``'s actor.
+
+    Both play the same ``episodes`` noise-free episodes (``selection_seeds(round, episodes)``,
+    a fresh set every round). The incumbent plays them all; the candidate stops at the first
+    episode that returns no more than the incumbent's worst, since it can no longer win. The
+    candidate is kept when its worst return is higher; the incumbent stays on a tie.
 
     Args:
         terrain: the terrain to score on (the run's own).
-        episodes: noise-free episodes per score (seeds ``SELECTION_SEED + i``); 0 keeps every
-            new best training average unscored.
-        log_path: ``evaluations.csv``, one row per score (only written when ``episodes > 0``).
-        best_score: the best score of the run so far (from its checkpoint, on resume).
+        episodes: noise-free episodes per round; 0 keeps every new best training average
+            unscored.
+        log_path: ``evaluations.csv``, one row per round (only written when ``episodes > 0``).
+        incumbent: the actor ``best.pt`` holds, on resume (None: no ``best.pt`` yet).
+        rounds: rounds already played, on resume, so a resumed run plays the same episodes.
 
     Examples:
         >>> from walker_rl.networks import make_actor
@@ -53,17 +78,26 @@ class BestActorSelector:
     """
 
     def __init__(
-        self, terrain: str, episodes: int, log_path: Path, best_score: float | None = None
+        self,
+        terrain: str,
+        episodes: int,
+        log_path: Path,
+        incumbent: TensorDictModule | None = None,
+        rounds: int = 0,
     ) -> None:
+        selection_seeds(rounds, episodes)  # checks episodes
         self.terrain = terrain
         self.episodes = episodes
-        self.best_score = best_score
+        self.incumbent = incumbent
+        self.rounds = rounds
+        self.best_score: float | None = None  # the kept candidate's score in its round
         self._log = CsvLog(log_path, SELECTION_COLUMNS) if episodes > 0 else None
 
-    def score(self, actor: TensorDictModule) -> tuple[float, float, int]:
-        """``(worst return, mean return, episodes played)``, stopping once it cannot win."""
-        seeds = [SELECTION_SEED + i for i in range(self.episodes)]
-        results, _ = run_episodes(actor, self.terrain, seeds, stop_at_or_below=self.best_score)
+    def score(
+        self, actor: TensorDictModule, seeds: list[int], stop_at_or_below: float | None = None
+    ) -> tuple[float, float, int]:
+        """``(worst return, mean return, episodes played)`` on ``seeds``."""
+        results, _ = run_episodes(actor, self.terrain, seeds, stop_at_or_below=stop_at_or_below)
         returns = [r.episode_return for r in results]
         return min(returns), math.fsum(returns) / len(returns), len(returns)
 
@@ -72,24 +106,45 @@ class BestActorSelector:
         if self._log is None:
             return True
         start = time.perf_counter()
-        score, mean_return, played = self.score(actor)
-        seconds = time.perf_counter() - start
-        kept = self.best_score is None or score > self.best_score
+        seeds = selection_seeds(self.rounds, self.episodes)
+        incumbent_score = incumbent_mean = None
+        if self.incumbent is not None:
+            incumbent_score, incumbent_mean, _ = self.score(self.incumbent, seeds)
+        score, mean_return, played = self.score(actor, seeds, stop_at_or_below=incumbent_score)
+        kept = incumbent_score is None or score > incumbent_score
         if kept:
             self.best_score = score
+            self.incumbent = copy.deepcopy(actor).requires_grad_(False)
         self._log.write(
             {
                 "episode": episode,
                 "frames": frames,
                 "avg10": avg10,
+                "round": self.rounds,
                 "score": score,
                 "mean_return": mean_return,
                 "played": played,
-                "seconds": seconds,
+                "incumbent_score": incumbent_score,
+                "incumbent_mean_return": incumbent_mean,
+                "seconds": time.perf_counter() - start,
                 "kept": kept,
             }
         )
+        self.rounds += 1
         return kept
+
+    def state_dict(self) -> dict:
+        """What a resume needs to play the same rounds: their count and the incumbent."""
+        incumbent = None if self.incumbent is None else self.incumbent.state_dict()
+        return {"rounds": self.rounds, "incumbent": incumbent, "best_score": self.best_score}
+
+    def load_state_dict(self, state: dict, like: TensorDictModule) -> None:
+        """Restores ``state_dict()``; the incumbent is rebuilt as a copy of ``like``."""
+        self.rounds, self.best_score = state["rounds"], state["best_score"]
+        self.incumbent = None
+        if state["incumbent"] is not None:
+            self.incumbent = copy.deepcopy(like).requires_grad_(False)
+            self.incumbent.load_state_dict(state["incumbent"])
 
     def close(self) -> None:
         if self._log is not None:

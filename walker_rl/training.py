@@ -139,7 +139,9 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
     )
     if resume is not None:
         set_rng_state(resume["rng"])
-    books = Bookkeeping(cfg, run_dir, env, agent, clip, buffer, schedule, summary, tracker, frames)
+    books = Bookkeeping(
+        cfg, run_dir, env, agent, clip, buffer, schedule, summary, tracker, frames, resume
+    )
 
     with StopRequest() as stop:
         try:
