@@ -1,5 +1,7 @@
-"""best.pt chosen by noise-free scores (the worst of N episodes, stopping once it cannot win):
-the kept actor scores best, training is unchanged, and best.pt never holds a fresh actor."""
+"""best.pt chosen by rounds of noise-free episodes between each candidate and best.pt's actor
+(the worst return decides, fresh episodes every round): training is unchanged, the decisions
+follow the returns, a resumed selector plays the same rounds, and best.pt never holds a fresh
+actor."""
 
 import copy
 import csv
@@ -8,17 +10,22 @@ import math
 
 import pytest
 import torch
-from conftest import TINY
+from conftest import TINY, resume_train, run_train, whole_and_resumed
 
 from walker_rl.agent import TD3Agent
-from walker_rl.checkpoint import load_checkpoint
+from walker_rl.checkpoint import load_checkpoint, save_checkpoint
 from walker_rl.compose import compose_train_config
-from walker_rl.config import CheckpointConfig
+from walker_rl.config import CheckpointConfig, ConfigError
 from walker_rl.envs import make_env
 from walker_rl.evaluation import actor_from_checkpoint, run_episodes
 from walker_rl.networks import make_actor, xavier_reinit_
 from walker_rl.rng import seed_everything
-from walker_rl.selection import SELECTION_COLUMNS, SELECTION_SEED, BestActorSelector
+from walker_rl.selection import (
+    SELECTION_COLUMNS,
+    SELECTION_SEED,
+    BestActorSelector,
+    selection_seeds,
+)
 from walker_rl.training import train
 
 RUN = [*TINY, "total_frames=600", "frames_per_batch=1"]
@@ -34,21 +41,23 @@ def without_timing(rows):
     return [{k: v for k, v in r.items() if k not in ("wall_time", "rss_mb")} for r in rows]
 
 
-def full_returns(actor, episodes=EPISODES):
-    """The returns of every selection episode, none skipped."""
-    results, _ = run_episodes(actor, "normal", [SELECTION_SEED + i for i in range(episodes)])
+def full_returns(actor, round_index=0, episodes=EPISODES):
+    """The returns of every episode of a selection round, none skipped."""
+    results, _ = run_episodes(actor, "normal", selection_seeds(round_index, episodes))
     return [r.episode_return for r in results]
 
 
-def expected_decision(returns, best_score):
-    """What the selector should do given an actor's returns on the selection seeds."""
+def expected_round(candidate, incumbent):
+    """What a round should log given both actors' returns on its episodes (incumbent: None
+    when there is no best.pt yet)."""
+    bar = None if incumbent is None else min(incumbent)
     played = []
-    for value in returns:
+    for value in candidate:
         played.append(value)
-        if best_score is not None and value <= best_score:
+        if bar is not None and value <= bar:
             break
     score = min(played)
-    kept = best_score is None or score > best_score
+    kept = bar is None or score > bar
     return {"score": score, "mean_return": sum(played) / len(played), "played": len(played)}, kept
 
 
@@ -62,7 +71,8 @@ def xavier_actor(seed):
 def runs(tmp_path_factory):
     root = tmp_path_factory.mktemp("selection")
     for episodes in (0, EPISODES):
-        cfg = compose_train_config([*RUN, f"checkpoint.best_eval_episodes={episodes}"])
+        # seed 1: three new best averages, so three rounds
+        cfg = compose_train_config([*RUN, "seed=1", f"checkpoint.best_eval_episodes={episodes}"])
         train(cfg, root / str(episodes))
     return root / "0", root / str(EPISODES)
 
@@ -70,6 +80,19 @@ def runs(tmp_path_factory):
 def test_policy_checkpoints_are_on_by_default():
     assert CheckpointConfig().best_eval_episodes == 5
     assert compose_train_config([]).checkpoint.best_eval_episodes == 5
+
+
+@pytest.mark.parametrize("episodes", [-1, 1001])
+def test_a_scoring_size_out_of_range_is_refused(episodes):
+    with pytest.raises(ConfigError, match=f"checkpoint.best_eval_episodes={episodes}: must be"):
+        CheckpointConfig(best_eval_episodes=episodes)
+
+
+def test_every_round_plays_episodes_of_its_own():
+    rounds = [selection_seeds(r, 1000) for r in range(3)]
+    assert len(set().union(*rounds)) == 3000
+    assert selection_seeds(2, 3) == [SELECTION_SEED + 2000 + i for i in range(3)]
+    assert min(rounds[0]) > 1000 + 1000  # above eval.py's default episodes (1000 + i)
 
 
 def test_scoring_candidates_leaves_training_as_it_was(runs):
@@ -80,7 +103,7 @@ def test_scoring_candidates_leaves_training_as_it_was(runs):
     assert not (plain / "evaluations.csv").exists()
 
 
-def test_each_new_best_average_is_scored_and_best_pt_holds_the_best_score(runs):
+def test_each_new_best_average_plays_a_round_against_best_pt(runs):
     _, scored = runs
     rows = read_csv(scored / "episodes.csv")
     new_bests, best = [], None
@@ -88,76 +111,90 @@ def test_each_new_best_average_is_scored_and_best_pt_holds_the_best_score(runs):
         if best is None or float(row["avg10"]) > best:
             best = float(row["avg10"])
             new_bests.append(row["episode"])
-    scores = read_csv(scored / "evaluations.csv")
-    assert tuple(scores[0]) == SELECTION_COLUMNS
-    assert [s["episode"] for s in scores] == new_bests
-    best_score = None
-    for s in scores:  # kept exactly when it beats every earlier score
-        score, played = float(s["score"]), int(s["played"])
-        better = best_score is None or score > best_score
-        assert s["kept"] == ("1" if better else "0")
-        assert score <= float(s["mean_return"]) + 1e-3  # the worst is never above the mean
+    rounds = read_csv(scored / "evaluations.csv")
+    assert tuple(rounds[0]) == SELECTION_COLUMNS
+    assert [r["episode"] for r in rounds] == new_bests
+    assert [int(r["round"]) for r in rounds] == list(range(len(rounds)))
+    assert len(rounds) >= 3 and rounds[0]["incumbent_score"] == ""  # no best.pt yet
+    for r in rounds[1:]:
+        score, played, bar = float(r["score"]), int(r["played"]), float(r["incumbent_score"])
+        assert r["kept"] == ("1" if score > bar else "0")
+        assert score <= float(r["mean_return"]) + 1e-3  # the worst is never above the mean
         assert 1 <= played <= EPISODES
-        if better:
-            assert played == EPISODES  # only a stop at a losing episode plays fewer
-        elif played < EPISODES:
-            assert score <= best_score  # stopped at the first episode that could not win
-        best_score = score if better else best_score
-    kept = [s for s in scores if s["kept"] == "1"]
+        if played < EPISODES:
+            assert score <= bar  # stopped at the first episode that could not win
+        assert bar <= float(r["incumbent_mean_return"]) + 1e-3
+    kept = [r for r in rounds if r["kept"] == "1"]
     summary = json.loads((scored / "summary.json").read_text())
     assert summary["best_episode"] == int(kept[-1]["episode"])
     assert summary["best_score"] == pytest.approx(float(kept[-1]["score"]), abs=1e-3)
 
+    # best.pt holds the last kept actor: it replays its winning round and every later round,
+    # where it played as the incumbent
     state = load_checkpoint(scored / "checkpoints" / "best.pt")
     assert state["summary"]["episodes"] == summary["best_episode"]
-    replayed = full_returns(actor_from_checkpoint(state))
-    assert min(replayed) == pytest.approx(summary["best_score"], abs=1e-3)
-    assert sum(replayed) / EPISODES == pytest.approx(float(kept[-1]["mean_return"]), abs=1e-3)
+    actor = actor_from_checkpoint(state)
+    won = int(kept[-1]["round"])
+    assert min(full_returns(actor, won)) == pytest.approx(summary["best_score"], abs=1e-3)
+    for r in rounds[won + 1 :]:
+        replayed = full_returns(actor, int(r["round"]))
+        assert min(replayed) == pytest.approx(float(r["incumbent_score"]), abs=1e-3)
+        assert sum(replayed) / EPISODES == pytest.approx(
+            float(r["incumbent_mean_return"]), abs=1e-3
+        )
 
 
-def test_the_score_is_the_worst_return_and_scoring_stops_once_it_cannot_win(tmp_path):
-    seeds = [5, 10, 5, 15, 9, 15]  # each falls in under 100 steps on the selection seeds
+def test_a_round_keeps_the_higher_worst_return_on_shared_episodes(tmp_path):
+    seeds = [5, 10, 5, 15, 9, 15, 14, 2]  # each falls in under 100 steps
     actors = {seed: xavier_actor(seed) for seed in set(seeds)}
-    returns = {seed: full_returns(actor) for seed, actor in actors.items()}
     selector = BestActorSelector("normal", EPISODES, log_path=tmp_path / "evaluations.csv")
-    expected, decisions, best_score = [], [], None
-    for i, seed in enumerate(seeds, start=1):
-        row, kept = expected_decision(returns[seed], best_score)
-        expected.append({**row, "kept": kept})
-        best_score = row["score"] if kept else best_score
-        decisions.append(selector.keep(actors[seed], episode=i, frames=10 * i, avg10=-float(i)))
-        assert selector.best_score == pytest.approx(best_score, abs=1e-6)
+    expected, decisions, incumbent = [], [], None
+    for i, seed in enumerate(seeds):
+        candidate = full_returns(actors[seed], i)
+        held = None if incumbent is None else full_returns(actors[incumbent], i)
+        row, kept = expected_round(candidate, held)
+        expected.append({**row, "kept": kept, "incumbent": held})
+        incumbent = seed if kept else incumbent
+        decisions.append(selector.keep(actors[seed], episode=i + 1, frames=10 * i, avg10=-i))
     selector.close()
     rows = read_csv(tmp_path / "evaluations.csv")
     assert decisions == [e["kept"] for e in expected]
-    for row, want in zip(rows, expected, strict=True):
+    for i, (row, want) in enumerate(zip(rows, expected, strict=True)):
+        assert int(row["round"]) == i
         assert int(row["played"]) == want["played"]
         assert float(row["score"]) == pytest.approx(want["score"], abs=1e-3)
         assert float(row["mean_return"]) == pytest.approx(want["mean_return"], abs=1e-3)
+        if want["incumbent"] is not None:
+            assert float(row["incumbent_score"]) == pytest.approx(min(want["incumbent"]), 1e-3)
         assert row["kept"] == ("1" if want["kept"] else "0")
         assert float(row["seconds"]) > 0
-    assert [r["episode"] for r in rows] == [str(i) for i in range(1, len(seeds) + 1)]
-    # the sequence covers a first keep, a later better one, early stops and full refusals
+    # the sequence covers a first keep, later replacements, early stops and full refusals
     assert decisions[0] and any(decisions[1:]) and not all(decisions)
     assert any(e["played"] < EPISODES and not e["kept"] for e in expected)
-    assert any(e["played"] == EPISODES and not e["kept"] for e in expected)
+    # the selector's incumbent is the last kept actor, as a copy
+    last_kept = actors[[s for s, d in zip(seeds, decisions, strict=True) if d][-1]]
+    held = selector.incumbent.state_dict()
+    assert all(torch.equal(v, held[k]) for k, v in last_kept.state_dict().items())
+    assert selector.incumbent is not last_kept
 
 
-def test_scoring_stops_at_the_first_episode_that_cannot_beat_the_best(tmp_path):
-    """A resumed selector with best_score b: an actor whose 2nd return is <= b plays 2."""
-    pool = [xavier_actor(seed) for seed in (10, 11, 8)]
-    actor, first, second = next(
-        (a, r[0], r[1]) for a in pool for r in [full_returns(a)] if r[0] > r[1]
+def test_a_lucky_best_pt_is_replaced_by_a_candidate_that_beats_it_on_fresh_episodes(tmp_path):
+    """The case a score kept from one fixed set of episodes gets wrong: the incumbent's
+    round-0 score is above the candidate's round-1 score, yet on round 1's own episodes the
+    incumbent does worse, so the candidate wins."""
+    pool = {seed: xavier_actor(seed) for seed in range(2, 16)}
+    returns = {seed: (full_returns(a, 0), full_returns(a, 1)) for seed, a in pool.items()}
+    lucky, steady = next(
+        (a, b)
+        for a in pool
+        for b in pool
+        if min(returns[a][0]) > min(returns[b][1]) > min(returns[a][1])
     )
-    best = (first + second) / 2
-    selector = BestActorSelector("normal", EPISODES, tmp_path / "evaluations.csv", best)
-    assert not selector.keep(actor, episode=7, frames=700, avg10=-90.0)
+    selector = BestActorSelector("normal", EPISODES, log_path=tmp_path / "evaluations.csv")
+    assert selector.keep(pool[lucky], episode=1, frames=100, avg10=-95.0)
+    assert selector.keep(pool[steady], episode=2, frames=200, avg10=-94.0)
     selector.close()
-    (row,) = read_csv(tmp_path / "evaluations.csv")
-    assert int(row["played"]) == 2 and row["kept"] == "0"
-    assert float(row["score"]) == pytest.approx(second, abs=1e-3)
-    assert float(row["mean_return"]) == pytest.approx(best, abs=1e-3)
-    assert selector.best_score == best  # unchanged
+    assert selector.best_score == pytest.approx(min(returns[steady][1]), abs=1e-3)
 
 
 def test_a_collapsed_actor_is_refused_after_a_better_one_was_kept(tmp_path):
@@ -165,8 +202,8 @@ def test_a_collapsed_actor_is_refused_after_a_better_one_was_kept(tmp_path):
     collapsed = copy.deepcopy(walker)
     torch.manual_seed(2)
     xavier_reinit_(collapsed)  # what a fresh draw of the same actor does
-    walker_score, collapsed_returns = min(full_returns(walker)), full_returns(collapsed, 1)
-    assert collapsed_returns[0] < walker_score  # the precondition: the fresh one is worse
+    walker_returns, collapsed_returns = full_returns(walker, 1), full_returns(collapsed, 1)
+    assert collapsed_returns[0] < min(walker_returns)  # the precondition: the fresh one is worse
     selector = BestActorSelector("normal", EPISODES, log_path=tmp_path / "evaluations.csv")
     assert selector.keep(walker, episode=1, frames=100, avg10=-95.0)
     assert not selector.keep(collapsed, episode=2, frames=200, avg10=-94.0)
@@ -175,7 +212,33 @@ def test_a_collapsed_actor_is_refused_after_a_better_one_was_kept(tmp_path):
     assert kept_row["kept"] == "1" and int(kept_row["played"]) == EPISODES
     assert refused_row["kept"] == "0" and int(refused_row["played"]) == 1  # it cannot win
     assert float(refused_row["score"]) == pytest.approx(collapsed_returns[0], abs=1e-3)
-    assert selector.best_score == pytest.approx(walker_score, abs=1e-3)
+    assert float(refused_row["incumbent_score"]) == pytest.approx(min(walker_returns), 1e-3)
+    assert selector.best_score == pytest.approx(float(kept_row["score"]), abs=1e-3)
+
+
+def test_a_restored_selector_plays_the_rounds_the_first_one_would(tmp_path):
+    actors = [xavier_actor(seed) for seed in (5, 14, 10, 2, 9)]
+    whole = BestActorSelector("normal", EPISODES, tmp_path / "whole.csv")
+    for i, actor in enumerate(actors):
+        whole.keep(actor, episode=i + 1, frames=i, avg10=-i)
+    first = BestActorSelector("normal", EPISODES, tmp_path / "split.csv")
+    for i, actor in enumerate(actors[:2]):
+        first.keep(actor, episode=i + 1, frames=i, avg10=-i)
+    first.close()
+    state = copy.deepcopy(first.state_dict())
+    resumed = BestActorSelector("normal", EPISODES, tmp_path / "split.csv")
+    resumed.load_state_dict(state, like=xavier_actor(3))
+    for i, actor in enumerate(actors[2:], start=2):
+        resumed.keep(actor, episode=i + 1, frames=i, avg10=-i)
+    whole.close()
+    resumed.close()
+    untimed = [
+        {k: v for k, v in r.items() if k != "seconds"} for r in read_csv(tmp_path / "whole.csv")
+    ]
+    assert untimed == [
+        {k: v for k, v in r.items() if k != "seconds"} for r in read_csv(tmp_path / "split.csv")
+    ]
+    assert resumed.rounds == whole.rounds == len(actors)
 
 
 def test_no_scoring_keeps_every_new_best_average(tmp_path):
@@ -229,7 +292,47 @@ def test_best_pt_holds_the_actor_that_played_not_a_fresh_draw(random_init_run):
 
     (row,) = read_csv(random_init_run / "evaluations.csv")
     assert row["kept"] == "1" and row["episode"] == "1"
-    replayed = full_returns(actor_from_checkpoint(best), 1)[0]
+    replayed = full_returns(actor_from_checkpoint(best), 0, 1)[0]
     assert replayed == pytest.approx(float(row["score"]), abs=1e-3)
-    fresh = full_returns(actor_from_checkpoint(last), 1)[0]
+    fresh = full_returns(actor_from_checkpoint(last), 0, 1)[0]
     assert not math.isclose(fresh, replayed, abs_tol=1e-3)
+
+
+RESUMED = [
+    *TINY,
+    "frames_per_batch=1",
+    "total_frames=5000",
+    "seed=1",
+    "checkpoint.save_buffer=true",
+]
+
+
+def test_a_resumed_run_plays_the_same_rounds_and_keeps_the_same_best_pt(tmp_path):
+    whole, split = whole_and_resumed(*RESUMED, "checkpoint.best_eval_episodes=2", tmp_path=tmp_path)
+    rows = read_csv(split / "evaluations.csv")
+    assert {r["episode"] for r in rows} & {"1", "2"} and {r["episode"] for r in rows} - {"1", "2"}
+    assert [r["round"] for r in rows] == [str(i) for i in range(len(rows))]
+    untimed = [{k: v for k, v in r.items() if k != "seconds"} for r in rows]
+    assert untimed == [
+        {k: v for k, v in r.items() if k != "seconds"} for r in read_csv(whole / "evaluations.csv")
+    ]
+    a, b = (load_checkpoint(run / "checkpoints" / "best.pt") for run in (whole, split))
+    assert a["selection"]["rounds"] == b["selection"]["rounds"]
+    for key, value in a["selection"]["incumbent"].items():
+        assert torch.equal(value, b["selection"]["incumbent"][key])
+
+
+def test_a_checkpoint_without_rounds_resumes_against_best_pt(tmp_path):
+    """A last.pt written before rounds were recorded: best.pt's actor is the incumbent."""
+    run_train(*RESUMED, "total_episodes=2", "checkpoint.best_eval_episodes=2", run_dir=tmp_path)
+    last = tmp_path / "checkpoints" / "last.pt"
+    state = load_checkpoint(last)
+    del state["selection"]
+    save_checkpoint(last, state)
+    best_before = actor_from_checkpoint(load_checkpoint(tmp_path / "checkpoints" / "best.pt"))
+    result = resume_train(tmp_path, "total_episodes=4")
+    assert result.returncode == 0, result.stderr
+    after = [r for r in read_csv(tmp_path / "evaluations.csv") if int(r["episode"]) > 2]
+    assert after and after[0]["round"] == "0"  # the count restarts
+    held = full_returns(best_before, 0, 2)
+    assert float(after[0]["incumbent_score"]) == pytest.approx(min(held), abs=1e-3)

@@ -51,7 +51,7 @@ class Summary:
     seconds_to_avg10_300: float | None = None
     trigger_episode: int | None = None
     objective: float | None = None  # mean return of the last objective_episodes episodes
-    best_score: float | None = None  # best.pt's selection score (checkpoint.best_eval_episodes)
+    best_score: float | None = None  # best.pt's worst return in the scoring round it won
     best_episode: int | None = None  # the episode after which best.pt was written
     wall_time: float = 0.0
     fps: float = 0.0
