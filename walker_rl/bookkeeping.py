@@ -129,14 +129,15 @@ class Bookkeeping:
 
     def resume_selector(self, resume: dict) -> None:
         """The selector continues with the rounds and incumbent ``resume`` recorded."""
-        if "selection" in resume:
-            self.selector.load_state_dict(resume["selection"], like=self.agent.actor)
-            return
-        best = self.checkpoints / "best.pt"  # a checkpoint written before rounds were recorded
-        if self.summary.best_episode is not None and best.is_file():
+        state = resume.get("selection")
+        best = self.checkpoints / "best.pt"
+        if state is None and self.summary.best_episode is not None and best.is_file():
+            # a checkpoint written before rounds were recorded: best.pt's actor is the incumbent
             device = next(self.agent.actor.parameters()).device
-            self.selector.incumbent = actor_from_checkpoint(load_checkpoint(best), device)
-            self.selector.best_score = self.summary.best_score
+            incumbent = actor_from_checkpoint(load_checkpoint(best), device)
+            state = {"rounds": 0, "incumbent": incumbent.state_dict()}
+        if state is not None:
+            self.selector.load_state_dict(state, like=self.agent.actor)
 
     def checkpoint_state(self, frames: int, update_credit: float) -> dict:
         """What ``last.pt`` and ``best.pt`` hold: everything a resume continues from."""

@@ -67,8 +67,9 @@ class BestActorSelector:
         episodes: noise-free episodes per round; 0 keeps every new best training average
             unscored.
         log_path: ``evaluations.csv``, one row per round (only written when ``episodes > 0``).
-        incumbent: the actor ``best.pt`` holds, on resume (None: no ``best.pt`` yet).
-        rounds: rounds already played, on resume, so a resumed run plays the same episodes.
+
+    A resumed run restores the rounds played and the incumbent with ``load_state_dict``, so it
+    plays the same episodes against the same actor.
 
     Examples:
         >>> from walker_rl.networks import make_actor
@@ -77,20 +78,15 @@ class BestActorSelector:
         True
     """
 
-    def __init__(
-        self,
-        terrain: str,
-        episodes: int,
-        log_path: Path,
-        incumbent: TensorDictModule | None = None,
-        rounds: int = 0,
-    ) -> None:
-        selection_seeds(rounds, episodes)  # checks episodes
+    def __init__(self, terrain: str, episodes: int, log_path: Path) -> None:
+        selection_seeds(0, episodes)  # checks episodes
         self.terrain = terrain
         self.episodes = episodes
-        self.incumbent = incumbent
-        self.rounds = rounds
-        self.best_score: float | None = None  # the kept candidate's score in its round
+        self.incumbent: TensorDictModule | None = None  # the actor best.pt holds
+        self.rounds = 0
+        # the last kept candidate's score in the round it won (None until one is kept in
+        # this process; a resumed run's earlier one is in its summary)
+        self.best_score: float | None = None
         self._log = CsvLog(log_path, SELECTION_COLUMNS) if episodes > 0 else None
 
     def score(
@@ -136,11 +132,11 @@ class BestActorSelector:
     def state_dict(self) -> dict:
         """What a resume needs to play the same rounds: their count and the incumbent."""
         incumbent = None if self.incumbent is None else self.incumbent.state_dict()
-        return {"rounds": self.rounds, "incumbent": incumbent, "best_score": self.best_score}
+        return {"rounds": self.rounds, "incumbent": incumbent}
 
     def load_state_dict(self, state: dict, like: TensorDictModule) -> None:
         """Restores ``state_dict()``; the incumbent is rebuilt as a copy of ``like``."""
-        self.rounds, self.best_score = state["rounds"], state["best_score"]
+        self.rounds = state["rounds"]
         self.incumbent = None
         if state["incumbent"] is not None:
             self.incumbent = copy.deepcopy(like).requires_grad_(False)
