@@ -65,7 +65,7 @@ def test_the_default_is_the_walker_recipe_on_the_papers_final_set_up():
     )
     assert cfg.agent.critic_layer_norm and not paper.agent.critic_layer_norm
     assert (cfg.agent.updates_per_frame, paper.agent.updates_per_frame) == (2, 1)
-    assert cfg.checkpoint.best_eval_episodes == 5
+    assert cfg.checkpoint.best_eval_episodes == 10
     # everything else is the paper's final normal set-up, schedules included
     assert cfg.schedule.active() == paper.schedule.active()
     assert (cfg.agent.lr, cfg.agent.tau, cfg.agent.sigma_a, cfg.replay.capacity) == (

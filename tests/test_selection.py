@@ -78,8 +78,8 @@ def runs(tmp_path_factory):
 
 
 def test_policy_checkpoints_are_on_by_default():
-    assert CheckpointConfig().best_eval_episodes == 5
-    assert compose_train_config([]).checkpoint.best_eval_episodes == 5
+    assert CheckpointConfig().best_eval_episodes == 10
+    assert compose_train_config([]).checkpoint.best_eval_episodes == 10
 
 
 @pytest.mark.parametrize("episodes", [-1, 1001])

@@ -278,7 +278,9 @@ class CheckpointConfig:
     # actor play this many noise-free episodes, drawn anew each time (at most 1000); best.pt
     # takes the actor if its worst return is the higher (evaluations.csv). 0: best.pt is the
     # state at the best training average, which can hold an actor its last updates broke.
-    best_eval_episodes: int = 5
+    # 10 rather than 5: on five runs replayed with each, the same choice on four and, on the
+    # fifth, an actor that fell in 0 of 100 evaluation episodes rather than 6 (docs/results.md).
+    best_eval_episodes: int = 10
 
     def __post_init__(self) -> None:
         _at_least("checkpoint.every_episodes", self.every_episodes, 1)
