@@ -19,6 +19,9 @@ TINY = [
     "total_frames=300",
     "progress=false",
     "checkpoint.every_episodes=1",
+    # the default compiles the losses; eager keeps each tiny run's start-up to a second
+    # (tests/test_compile.py and test_training.py's default runs cover compiling)
+    "compile=false",
 ]
 
 

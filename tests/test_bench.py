@@ -30,7 +30,7 @@ FIGURES = {
     "train_loop_fps_batch10",
     "train_loop_fps_compiled",
     "default_loop_fps",
-    "sb3_fps_2_updates_per_frame",
+    "sb3_fps_default_updates_per_frame",
     "flops_per_update_b100",
     "matmul_gflops_1024",
     "sampler_items",
@@ -59,7 +59,7 @@ RATIOS = {
     "compiled_vs_plain_b512",
     "train_loop_vs_sb3",
     "train_loop_compiled_vs_sb3",
-    "default_loop_vs_sb3_2_updates_per_frame",
+    "default_loop_vs_sb3_same_updates_per_frame",
     "update_gflops_vs_matmul_peak",
     "fade_vs_uniform_sample_time",
     "fade_vs_uniform_index_time",
@@ -202,4 +202,5 @@ def test_the_default_loop_figure_runs_what_python_train_py_runs(monkeypatch):
     assert config.total_frames == 700 and config.logger.backend == "none"
     assert config.agent == default.agent and config.replay == default.replay
     assert config.schedule == default.schedule and config.checkpoint == default.checkpoint
-    assert config.replay.sampler == "lap" and config.agent.updates_per_frame == 2
+    assert config.replay.sampler == "lap" and config.compile
+    assert config.agent.updates_per_frame == measure.default_updates_per_frame() == 4

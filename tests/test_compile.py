@@ -10,7 +10,7 @@ import torch._inductor.config
 from torch._dynamo.utils import counters
 
 from walker_rl.agent import TD3Agent
-from walker_rl.compiling import compile_loss
+from walker_rl.compiling import compile_loss, compile_or_fall_back, inductor_failure
 from walker_rl.config import (
     COMPILE_BACKENDS,
     AgentConfig,
@@ -161,6 +161,33 @@ def test_compile_batch_step_must_be_positive(normal_env):
         TrainConfig(compile=True, compile_batch_step=0)
     with pytest.raises(ValueError, match="compile_batch_step=0"):
         TD3Agent(24, normal_env.action_spec, HP, compile=True, compile_batch_step=0)
+
+
+@pytest.fixture
+def no_cpp_compiler():
+    """Inductor's C++ compiler search finds nothing, as on a machine without one."""
+    inductor_failure.cache_clear()
+    with torch._inductor.config.patch({"cpp.cxx": ("/nonexistent/c++",)}):
+        yield
+    inductor_failure.cache_clear()
+
+
+def test_without_a_cpp_compiler_inductor_falls_back_to_eager_with_one_line(
+    no_cpp_compiler, capsys
+):
+    assert not compile_or_fall_back(True, "inductor")
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith("warning: compile=true:") and "running eager" in line
+    assert "/nonexistent/c++" in line  # names what was searched
+    # aot_eager needs no C++ compiler, and compile=false asks for nothing
+    assert compile_or_fall_back(True, "aot_eager") and not compile_or_fall_back(False, "inductor")
+    assert capsys.readouterr().err == ""
+
+
+def test_with_a_cpp_compiler_compile_stays_on():
+    if inductor_failure() is not None:
+        pytest.skip(f"no C++ compiler here: {inductor_failure()}")
+    assert compile_or_fall_back(True, "inductor")
 
 
 def test_an_unknown_compile_backend_is_refused():

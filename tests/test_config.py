@@ -64,10 +64,16 @@ def test_the_default_is_the_walker_recipe_on_the_papers_final_set_up():
         "huber",
     )
     assert cfg.agent.critic_layer_norm and not paper.agent.critic_layer_norm
-    assert (cfg.agent.updates_per_frame, paper.agent.updates_per_frame) == (2, 1)
+    assert (cfg.agent.updates_per_frame, paper.agent.updates_per_frame) == (4, 1)
+    assert cfg.compile and not paper.compile
     assert cfg.checkpoint.best_eval_episodes == 10
+    # the batch stays at the paper's starting 100 (the paper's set-up grows it to 512)
+    assert cfg.agent.batch_size == paper.agent.batch_size == 100
+    assert "batch_size" not in cfg.schedule.active() and "batch_size" in paper.schedule.active()
     # everything else is the paper's final normal set-up, schedules included
-    assert cfg.schedule.active() == paper.schedule.active()
+    paper_schedules = paper.schedule.active()
+    del paper_schedules["batch_size"]
+    assert cfg.schedule.active() == paper_schedules
     assert (cfg.agent.lr, cfg.agent.tau, cfg.agent.sigma_a, cfg.replay.capacity) == (
         paper.agent.lr,
         paper.agent.tau,

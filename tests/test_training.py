@@ -12,6 +12,7 @@ from conftest import TINY, expected_updates, run_train
 from test_config import options
 
 from walker_rl.checkpoint import load_checkpoint, save_checkpoint
+from walker_rl.compiling import inductor_failure
 from walker_rl.compose import compose_train_config
 from walker_rl.rng import rng_state, seed_everything, set_rng_state, training_rng_kept
 from walker_rl.run_log import EPISODE_COLUMNS
@@ -58,8 +59,13 @@ def check_run_dir(run_dir, terrain):
 
 @pytest.mark.parametrize("terrain", ["normal", "hardcore"])
 def test_train_py_writes_a_complete_run_directory(terrain, tmp_path):
-    run_train(*TINY, "total_frames=400", f"env={terrain}", run_dir=tmp_path / "run")
+    # the default as it is, compiled losses included
+    default = [option for option in TINY if option != "compile=false"]
+    result = run_train(*default, "total_frames=400", f"env={terrain}", run_dir=tmp_path / "run")
+    assert ("running eager" in result.stderr) == (inductor_failure() is not None)
     check_run_dir(tmp_path / "run", terrain)
+    config = yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())
+    assert config["compile"] and config["agent"]["updates_per_frame"] == 4
 
 
 def test_hardcore_with_cosine_schedules_runs(tmp_path):

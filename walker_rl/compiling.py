@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import sys
 from collections.abc import Callable
 
 import torch
@@ -133,3 +134,37 @@ def compile_loss(
             inductor_config.joint_custom_pre_pass, dynamo_config.recompile_limit = saved
 
     return call
+
+
+@functools.cache
+def inductor_failure() -> str | None:
+    """Why inductor cannot compile on this machine (``None`` when it can), in one line.
+
+    Inductor builds its CPU kernels with a C++ compiler; on a machine without a working one
+    (``$CXX``, ``g++``, ``clang++``, ...) the first compiled call would fail. Inductor's own
+    search finds that out before training starts, in well under a second.
+    """
+    from torch._inductor.cpp_builder import get_cpp_compiler
+
+    try:
+        get_cpp_compiler()
+    except Exception as error:  # InvalidCxxCompiler, or the OS's error running one
+        return f"{type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''}"
+    return None
+
+
+def compile_or_fall_back(compile: bool, backend: str) -> bool:
+    """``compile``, unless it asks for inductor and inductor cannot compile here: then a
+    one-line warning on stderr says so and the run goes on eager (``False``)."""
+    if not compile or backend != "inductor":
+        return compile
+    failure = inductor_failure()
+    if failure is None:
+        return True
+    print(
+        f"warning: compile=true: inductor cannot compile on this machine ({failure}); "
+        "running eager (install a C++ compiler, or set compile_backend=aot_eager or "
+        "compile=false to silence this)",
+        file=sys.stderr,
+    )
+    return False

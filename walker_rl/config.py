@@ -298,7 +298,9 @@ class TrainConfig:
     # env steps per collector batch; their updates follow each batch (one update per frame
     # at any value); 10 runs about 10% faster than 1 (docs/benchmarks.md)
     frames_per_batch: int = 10
-    # torch.compile the TD3 losses (the first updates compile; see docs/benchmarks.md)
+    # torch.compile the TD3 losses (the first updates compile; see docs/benchmarks.md); the
+    # default recipe turns it on (conf/learner/walker.yaml); with inductor and no working C++
+    # compiler the run warns and goes on eager
     compile: bool = False
     # inductor (generated kernels) | aot_eager (traced graphs on ATen's kernels, faster to
     # compile); on the 2-core reference CPU inductor's update is the faster (docs/benchmarks.md)

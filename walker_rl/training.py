@@ -18,6 +18,7 @@ from torchrl.collectors import Collector
 from walker_rl.agent import TD3Agent, make_agent
 from walker_rl.bookkeeping import Bookkeeping, finished_episodes
 from walker_rl.buffer_dump import load_buffer
+from walker_rl.compiling import compile_or_fall_back
 from walker_rl.config import TrainConfig, resolve_device
 from walker_rl.envs import episode_seeder, make_env, reward_clip_of
 from walker_rl.knobs import make_knobs, read_knobs
@@ -93,6 +94,7 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
     run_dir = Path(run_dir)
     (run_dir / "checkpoints").mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(cfg.threads)
+    compile = compile_or_fall_back(cfg.compile, cfg.compile_backend)  # before any RNG is drawn
     seed_everything(cfg.seed)
     device = resolve_device(cfg.device)
 
@@ -103,7 +105,7 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
         env.action_spec,
         cfg.agent,
         device=device,
-        compile=cfg.compile,
+        compile=compile,
         compile_backend=cfg.compile_backend,
         compile_batch_step=cfg.compile_batch_step,
     )

@@ -4,6 +4,12 @@
 # and so experiment=paper_normal|paper_hardcore) pick learner=td3 instead.
 defaults:
   - override /replay: lap   # replay prioritised by TD error, with LAP's Huber critic loss
+
 agent:
   critic_layer_norm: true   # LayerNorm in the critics' hidden layers
-  updates_per_frame: 2      # two TD3 updates per env step (median 80 episodes to 300 against 107 with one)
+  # four TD3 updates per env step on batches of 100 (conf/schedule/walker.yaml keeps the batch
+  # at 100): fewer frames to 300 than two updates on the paper's growing batch
+  updates_per_frame: 4
+# torch.compile the losses: the fixed batch size compiles one graph, and compiled updates run
+# faster than eager ones (docs/benchmarks.md); without a working C++ compiler it runs eager
+compile: true

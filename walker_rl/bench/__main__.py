@@ -117,9 +117,11 @@ def _end_to_end(s: BenchSettings, record, log) -> None:
         "train_loop_fps_compiled": lambda: measure.train_loop_frames_per_second(
             s, frames_per_batch=10, compile_backend=DEFAULT_COMPILE_BACKEND
         ),
-        # python train.py's recipe, and SB3 taking as many updates per frame (two)
+        # python train.py's recipe, and SB3 taking as many updates per frame
         "default_loop_fps": lambda: measure.default_loop_frames_per_second(s),
-        "sb3_fps_2_updates_per_frame": lambda: measure.sb3_frames_per_second(s, 2),
+        "sb3_fps_default_updates_per_frame": lambda: measure.sb3_frames_per_second(
+            s, measure.default_updates_per_frame()
+        ),
     }
     runs: dict[str, list[float | None]] = {name: [] for name in end_to_end}
     for _ in range(s.e2e_repeats):  # in turn, so that a slow spell hits them all
@@ -161,8 +163,8 @@ def _ratios(f: dict[str, float | None]) -> dict[str, float | None | str]:
         ),
         "train_loop_vs_sb3": _ratio(f, "train_loop_fps", "sb3_fps"),
         "train_loop_compiled_vs_sb3": _ratio(f, "train_loop_fps_compiled", "sb3_fps"),
-        "default_loop_vs_sb3_2_updates_per_frame": _ratio(
-            f, "default_loop_fps", "sb3_fps_2_updates_per_frame"
+        "default_loop_vs_sb3_same_updates_per_frame": _ratio(
+            f, "default_loop_fps", "sb3_fps_default_updates_per_frame"
         ),
         "update_gflops_vs_matmul_peak": update_gflops,
     }

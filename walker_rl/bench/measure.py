@@ -339,10 +339,16 @@ def train_loop_frames_per_second(
     return _steady_frames_per_second(config)
 
 
+def default_updates_per_frame() -> int:
+    """Updates per env step of ``python train.py``'s recipe (conf/learner/walker.yaml)."""
+    return int(compose_train_config().agent.updates_per_frame)
+
+
 def default_loop_frames_per_second(s: BenchSettings) -> float:
     """``python train.py``'s own recipe end to end (conf/'s defaults: LAP replay, LayerNorm
-    critics, two updates per frame, checkpoint scoring), at the benchmark's sizes, timed as
-    ``train_loop_frames_per_second`` times its loop."""
+    critics, ``default_updates_per_frame()`` updates per frame, compiled losses, checkpoint
+    scoring), at the benchmark's sizes, timed as ``train_loop_frames_per_second`` times its
+    loop."""
     config = compose_train_config(
         [
             f"total_frames={s.e2e_frames}",
