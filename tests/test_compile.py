@@ -172,9 +172,7 @@ def no_cpp_compiler():
     inductor_failure.cache_clear()
 
 
-def test_without_a_cpp_compiler_inductor_falls_back_to_eager_with_one_line(
-    no_cpp_compiler, capsys
-):
+def test_without_a_cpp_compiler_inductor_falls_back_to_eager_with_one_line(no_cpp_compiler, capsys):
     assert not compile_or_fall_back(True, "inductor")
     (line,) = capsys.readouterr().err.splitlines()
     assert line.startswith("warning: compile=true:") and "running eager" in line

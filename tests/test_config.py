@@ -82,6 +82,27 @@ def test_the_default_is_the_walker_recipe_on_the_papers_final_set_up():
     )
 
 
+# the protocol's own keys: which run it is and when it stops
+PROTOCOL_KEYS = (
+    "seed={seed}",
+    "total_episodes=200",
+    "target_avg10=300",
+    "progress=false",
+    "threads=1",
+    "checkpoint.save_buffer=true",
+)
+
+
+@pytest.mark.parametrize("seed", [0, 4])
+def test_the_runs_behind_the_readme_ran_the_default(seed):
+    """README's first lines quote results/walker_utd4_b100c: each run's config.yaml is what
+    ``python train.py`` composes now, with only the protocol's keys added."""
+    run_config = ROOT / "results" / "walker_utd4_b100c" / f"seed{seed}" / "config.yaml"
+    recorded = OmegaConf.to_container(OmegaConf.load(run_config), resolve=True)
+    overrides = [key.format(seed=seed) for key in PROTOCOL_KEYS]
+    assert recorded == dataclasses.asdict(compose_train_config(overrides))
+
+
 def test_baseline_is_the_papers_initial_hyperparameters():
     cfg = compose_train_config(["experiment=baseline"])
     a = cfg.agent
