@@ -187,7 +187,8 @@ def test_a_second_ctrl_c_skips_the_batch_s_remaining_updates(
         return losses
 
     monkeypatch.setattr(TD3Agent, "update", update_then_press_ctrl_c)
-    config = [*TINY, "frames_per_batch=10", "total_frames=3000"]
+    # two updates per frame: the counts below (update 293 mid-batch, 300 by its end) assume it
+    config = [*TINY, "frames_per_batch=10", "total_frames=3000", "agent.updates_per_frame=2"]
     summary = train(compose_train_config(config), tmp_path)
     assert summary.status == "interrupted"
     state = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
