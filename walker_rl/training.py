@@ -94,7 +94,7 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
     run_dir = Path(run_dir)
     (run_dir / "checkpoints").mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(cfg.threads)
-    compile = compile_or_fall_back(cfg.compile, cfg.compile_backend)  # before any RNG is drawn
+    compile = compile_or_fall_back(cfg.compile, cfg.compile_backend)
     seed_everything(cfg.seed)
     device = resolve_device(cfg.device)
 
