@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -78,12 +78,12 @@ def run_episodes(
     terrain: str,
     seeds: Sequence[int],
     record: int = 0,
-    stop_at_or_below: float | None = None,
+    keep_playing: Callable[[list[EpisodeResult]], bool] | None = None,
 ) -> tuple[list[EpisodeResult], list[list[np.ndarray]]]:
     """One episode per seed, acting without noise; RGB frames of the first ``record`` ones.
 
     Episode ``i`` is the episode ``make_env`` plays after ``reset(seed=seeds[i])``. With
-    ``stop_at_or_below``, no further episode is played once one returns that or less.
+    ``keep_playing``, no further episode is played once it returns False for the results so far.
     The actor's network steps the gymnasium env directly: no TensorDict per step, about
     8x the steps per second of TorchRL's ``env.rollout`` here, and the same episodes.
     """
@@ -119,7 +119,7 @@ def run_episodes(
         )
         if recording:
             videos.append(frames)
-        if stop_at_or_below is not None and episode_return <= stop_at_or_below:
+        if keep_playing is not None and not keep_playing(results):
             break
     plain.close()
     if rendering is not None:

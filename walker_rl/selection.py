@@ -3,27 +3,34 @@
 The 10-episode training average lags the weights: the episodes behind it were played with
 noise by the actors of earlier updates, so a run can reach its best average just as its
 latest updates break the actor (docs/results.md traces one). So at each new best training
-average the actor is scored, TD7-style (Fujimoto et al. 2023): its score is the worst return
-of ``episodes`` noise-free episodes.
+average the actor is scored, TD7-style (Fujimoto et al. 2023), on ``episodes`` noise-free
+episodes.
 
 Each scoring is a round between the candidate and the actor ``best.pt`` holds (the incumbent),
 on the same episodes, drawn anew for every round. Against a score kept from an earlier round
 on fixed episodes, a fragile actor that happened to walk those few episodes would win and stay
 (docs/results.md shows one that then fell in 10 of 20 evaluation episodes); in rounds it has to
 walk fresh episodes again each time a new candidate comes.
+
+The incumbent is held to what it showed over every round it has played: its bar is the median
+of its worst returns in those rounds (this one included), so one unlucky round does not hand
+``best.pt`` to a candidate that did no better. The worst return of the latest round alone let
+one run swap an actor that had walked 60 episodes without a fall for one that fell in the
+same round (docs/results.md).
 """
 
 from __future__ import annotations
 
 import copy
 import math
+import statistics
 import time
 from pathlib import Path
 
 from tensordict.nn import TensorDictModule
 
 from walker_rl.config import MAX_SELECTION_EPISODES
-from walker_rl.evaluation import run_episodes
+from walker_rl.evaluation import EpisodeResult, run_episodes
 from walker_rl.run_log import CsvLog
 
 # Selection episodes start from seeds no training episode (seed + k) or eval.py default
@@ -38,9 +45,13 @@ SELECTION_COLUMNS = (
     "round",  # 0, 1, ...: which episodes were played (selection_seeds)
     "score",  # the candidate's worst raw return of the episodes it played
     "mean_return",  # their mean
-    "played",  # episodes played (fewer than asked once one could not beat the incumbent)
+    "played",  # episodes played (fewer than asked once the candidate could not win)
+    "falls",  # the candidate's falls in the episodes it played
     "incumbent_score",  # best.pt's worst return on the same episodes (empty: no best.pt yet)
     "incumbent_mean_return",
+    "incumbent_falls",
+    "incumbent_rounds",  # rounds best.pt's actor has played, this one and the one it won included
+    "bar",  # the median of its worst returns in them: the score the candidate has to beat
     "seconds",  # wall time the round took
     "kept",  # 1 when the candidate became best.pt
 )
@@ -58,9 +69,10 @@ class BestActorSelector:
     """At each new best training average, plays the candidate against ``best.pt``'s actor.
 
     Both play the same ``episodes`` noise-free episodes (``selection_seeds(round, episodes)``,
-    a fresh set every round). The incumbent plays them all; the candidate stops at the first
-    episode that returns no more than the incumbent's worst, since it can no longer win. The
-    candidate is kept when its worst return is higher; the incumbent stays on a tie.
+    a fresh set every round). The incumbent plays them all; its bar is the median of its
+    worst returns over every round it has played, this one and the one it won included. The
+    candidate stops at the first episode that returns no more than the bar, since it can no
+    longer win, and is kept when its worst return is above the bar.
 
     Args:
         terrain: the terrain to score on (the run's own).
@@ -68,8 +80,8 @@ class BestActorSelector:
             unscored.
         log_path: ``evaluations.csv``, one row per round (only written when ``episodes > 0``).
 
-    A resumed run restores the rounds played and the incumbent with ``load_state_dict``, so it
-    plays the same episodes against the same actor.
+    A resumed run restores the rounds played, the incumbent and its worst returns with
+    ``load_state_dict``, so it plays the same episodes against the same actor.
 
     Examples:
         >>> from walker_rl.networks import make_actor
@@ -83,19 +95,12 @@ class BestActorSelector:
         self.terrain = terrain
         self.episodes = episodes
         self.incumbent: TensorDictModule | None = None  # the actor best.pt holds
+        self.incumbent_worst: list[float] = []  # its worst return in each round it played
         self.rounds = 0
         # the last kept candidate's score in the round it won (None until one is kept in
         # this process; a resumed run's earlier one is in its summary)
         self.best_score: float | None = None
         self._log = CsvLog(log_path, SELECTION_COLUMNS) if episodes > 0 else None
-
-    def score(
-        self, actor: TensorDictModule, seeds: list[int], stop_at_or_below: float | None = None
-    ) -> tuple[float, float, int]:
-        """``(worst return, mean return, episodes played)`` on ``seeds``."""
-        results, _ = run_episodes(actor, self.terrain, seeds, stop_at_or_below=stop_at_or_below)
-        returns = [r.episode_return for r in results]
-        return min(returns), math.fsum(returns) / len(returns), len(returns)
 
     def keep(self, actor: TensorDictModule, episode: int, frames: int, avg10: float) -> bool:
         """Called at a new best training average: should ``best.pt`` now hold ``actor``?"""
@@ -103,41 +108,58 @@ class BestActorSelector:
             return True
         start = time.perf_counter()
         seeds = selection_seeds(self.rounds, self.episodes)
-        incumbent_score = incumbent_mean = None
+        row: dict = {"episode": episode, "frames": frames, "avg10": avg10, "round": self.rounds}
+        bar = None
         if self.incumbent is not None:
-            incumbent_score, incumbent_mean, _ = self.score(self.incumbent, seeds)
-        score, mean_return, played = self.score(actor, seeds, stop_at_or_below=incumbent_score)
-        kept = incumbent_score is None or score > incumbent_score
+            held, _ = run_episodes(self.incumbent, self.terrain, seeds)
+            self.incumbent_worst.append(_worst(held))
+            bar = statistics.median(self.incumbent_worst)
+            row |= {
+                "incumbent_score": _worst(held),
+                "incumbent_mean_return": _mean(held),
+                "incumbent_falls": _falls(held),
+                "incumbent_rounds": len(self.incumbent_worst),
+                "bar": bar,
+            }
+
+        def keep_playing(results: list[EpisodeResult]) -> bool:
+            return bar is None or _worst(results) > bar
+
+        played, _ = run_episodes(actor, self.terrain, seeds, keep_playing=keep_playing)
+        kept = keep_playing(played)  # False too when it stopped early
+        score = _worst(played)
         if kept:
             self.best_score = score
             self.incumbent = copy.deepcopy(actor).requires_grad_(False)
-        self._log.write(
-            {
-                "episode": episode,
-                "frames": frames,
-                "avg10": avg10,
-                "round": self.rounds,
-                "score": score,
-                "mean_return": mean_return,
-                "played": played,
-                "incumbent_score": incumbent_score,
-                "incumbent_mean_return": incumbent_mean,
-                "seconds": time.perf_counter() - start,
-                "kept": kept,
-            }
-        )
+            self.incumbent_worst = [score]
+        row |= {
+            "score": score,
+            "mean_return": _mean(played),
+            "played": len(played),
+            "falls": _falls(played),
+            "seconds": time.perf_counter() - start,
+            "kept": kept,
+        }
+        self._log.write(row)
         self.rounds += 1
         return kept
 
     def state_dict(self) -> dict:
-        """What a resume needs to play the same rounds: their count and the incumbent."""
+        """What a resume needs to play the same rounds: their count, the incumbent and its
+        worst returns."""
         incumbent = None if self.incumbent is None else self.incumbent.state_dict()
-        return {"rounds": self.rounds, "incumbent": incumbent}
+        return {
+            "rounds": self.rounds,
+            "incumbent": incumbent,
+            "incumbent_worst": list(self.incumbent_worst),
+        }
 
     def load_state_dict(self, state: dict, like: TensorDictModule) -> None:
-        """Restores ``state_dict()``; the incumbent is rebuilt as a copy of ``like``."""
+        """Restores ``state_dict()``; the incumbent is rebuilt as a copy of ``like``. A state
+        written before the worst returns were kept starts them empty."""
         self.rounds = state["rounds"]
         self.incumbent = None
+        self.incumbent_worst = [float(v) for v in state.get("incumbent_worst", [])]
         if state["incumbent"] is not None:
             self.incumbent = copy.deepcopy(like).requires_grad_(False)
             self.incumbent.load_state_dict(state["incumbent"])
@@ -145,3 +167,15 @@ class BestActorSelector:
     def close(self) -> None:
         if self._log is not None:
             self._log.close()
+
+
+def _worst(results: list[EpisodeResult]) -> float:
+    return min(r.episode_return for r in results)
+
+
+def _falls(results: list[EpisodeResult]) -> int:
+    return sum(r.fell for r in results)
+
+
+def _mean(results: list[EpisodeResult]) -> float:
+    return math.fsum(r.episode_return for r in results) / len(results)
