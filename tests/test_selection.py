@@ -1,5 +1,6 @@
 """best.pt chosen by rounds of noise-free episodes between each candidate and best.pt's actor
-(the worst return decides, fresh episodes every round): training is unchanged, the decisions
+(fresh episodes every round; the candidate's worst return has to beat the median of the
+incumbent's worst returns over the rounds it played): training is unchanged, the decisions
 follow the returns, a resumed selector plays the same rounds, and best.pt never holds a fresh
 actor."""
 
@@ -7,6 +8,7 @@ import copy
 import csv
 import json
 import math
+import statistics
 
 import pytest
 import torch
@@ -47,10 +49,9 @@ def full_returns(actor, round_index=0, episodes=EPISODES):
     return [r.episode_return for r in results]
 
 
-def expected_round(candidate, incumbent):
-    """What a round should log given both actors' returns on its episodes (incumbent: None
-    when there is no best.pt yet)."""
-    bar = None if incumbent is None else min(incumbent)
+def expected_round(candidate, bar):
+    """What a round should log given the candidate's returns on its episodes and the bar
+    (the median of the incumbent's worst returns; None when there is no best.pt yet)."""
     played = []
     for value in candidate:
         played.append(value)
@@ -116,14 +117,21 @@ def test_each_new_best_average_plays_a_round_against_best_pt(runs):
     assert [r["episode"] for r in rounds] == new_bests
     assert [int(r["round"]) for r in rounds] == list(range(len(rounds)))
     assert len(rounds) >= 3 and rounds[0]["incumbent_score"] == ""  # no best.pt yet
+    worst = [float(rounds[0]["score"])]  # the incumbent's worst return in each round it played
     for r in rounds[1:]:
-        score, played, bar = float(r["score"]), int(r["played"]), float(r["incumbent_score"])
+        score, played, bar = float(r["score"]), int(r["played"]), float(r["bar"])
+        worst.append(float(r["incumbent_score"]))
+        assert int(r["incumbent_rounds"]) == len(worst)
+        assert bar == pytest.approx(statistics.median(worst), abs=1e-3)
         assert r["kept"] == ("1" if score > bar else "0")
         assert score <= float(r["mean_return"]) + 1e-3  # the worst is never above the mean
-        assert 1 <= played <= EPISODES
+        assert 1 <= played <= EPISODES and 0 <= int(r["falls"]) <= played
         if played < EPISODES:
             assert score <= bar  # stopped at the first episode that could not win
-        assert bar <= float(r["incumbent_mean_return"]) + 1e-3
+        assert worst[-1] <= float(r["incumbent_mean_return"]) + 1e-3
+        assert 0 <= int(r["incumbent_falls"]) <= EPISODES
+        if r["kept"] == "1":
+            worst = [score]
     kept = [r for r in rounds if r["kept"] == "1"]
     summary = json.loads((scored / "summary.json").read_text())
     assert summary["best_episode"] == int(kept[-1]["episode"])
@@ -144,17 +152,20 @@ def test_each_new_best_average_plays_a_round_against_best_pt(runs):
         )
 
 
-def test_a_round_keeps_the_higher_worst_return_on_shared_episodes(tmp_path):
+def test_a_round_keeps_a_worst_return_above_the_incumbent_s_median_worst(tmp_path):
     seeds = [5, 10, 5, 15, 9, 15, 14, 2]  # each falls in under 100 steps
     actors = {seed: xavier_actor(seed) for seed in set(seeds)}
     selector = BestActorSelector("normal", EPISODES, log_path=tmp_path / "evaluations.csv")
-    expected, decisions, incumbent = [], [], None
+    expected, decisions, incumbent, worst = [], [], None, []
     for i, seed in enumerate(seeds):
         candidate = full_returns(actors[seed], i)
         held = None if incumbent is None else full_returns(actors[incumbent], i)
-        row, kept = expected_round(candidate, held)
+        if held is not None:
+            worst.append(min(held))
+        row, kept = expected_round(candidate, None if held is None else statistics.median(worst))
         expected.append({**row, "kept": kept, "incumbent": held})
-        incumbent = seed if kept else incumbent
+        if kept:
+            incumbent, worst = seed, [row["score"]]
         decisions.append(selector.keep(actors[seed], episode=i + 1, frames=10 * i, avg10=-i))
     selector.close()
     rows = read_csv(tmp_path / "evaluations.csv")
@@ -168,8 +179,10 @@ def test_a_round_keeps_the_higher_worst_return_on_shared_episodes(tmp_path):
             assert float(row["incumbent_score"]) == pytest.approx(min(want["incumbent"]), 1e-3)
         assert row["kept"] == ("1" if want["kept"] else "0")
         assert float(row["seconds"]) > 0
-    # the sequence covers a first keep, later replacements, early stops and full refusals
+    # the sequence covers a first keep, later replacements, early stops and full refusals,
+    # and an incumbent that played more than one round
     assert decisions[0] and any(decisions[1:]) and not all(decisions)
+    assert max(int(row["incumbent_rounds"] or 0) for row in rows) >= 3
     assert any(e["played"] < EPISODES and not e["kept"] for e in expected)
     # the selector's incumbent is the last kept actor, as a copy
     last_kept = actors[[s for s, d in zip(seeds, decisions, strict=True) if d][-1]]
@@ -178,23 +191,59 @@ def test_a_round_keeps_the_higher_worst_return_on_shared_episodes(tmp_path):
     assert selector.incumbent is not last_kept
 
 
-def test_a_lucky_best_pt_is_replaced_by_a_candidate_that_beats_it_on_fresh_episodes(tmp_path):
+@pytest.fixture(scope="module")
+def pool():
+    """Fourteen Xavier actors and their worst return in each of rounds 0-3."""
+    actors = {seed: xavier_actor(seed) for seed in range(2, 16)}
+    worst = {seed: [min(full_returns(a, r)) for r in range(4)] for seed, a in actors.items()}
+    return actors, worst
+
+
+def test_a_lucky_best_pt_is_replaced_by_a_candidate_that_beats_it_on_fresh_episodes(pool, tmp_path):
     """The case a score kept from one fixed set of episodes gets wrong: the incumbent's
-    round-0 score is above the candidate's round-1 score, yet on round 1's own episodes the
-    incumbent does worse, so the candidate wins."""
-    pool = {seed: xavier_actor(seed) for seed in range(2, 16)}
-    returns = {seed: (full_returns(a, 0), full_returns(a, 1)) for seed, a in pool.items()}
+    round-0 score is above the candidate's round-1 score, yet the incumbent does worse on
+    round 1's own episodes, enough to bring the median of its two rounds below the candidate."""
+    actors, worst = pool
     lucky, steady = next(
         (a, b)
-        for a in pool
-        for b in pool
-        if min(returns[a][0]) > min(returns[b][1]) > min(returns[a][1])
+        for a in actors
+        for b in actors
+        if worst[a][0] > worst[b][1] > statistics.median(worst[a][:2])
     )
     selector = BestActorSelector("normal", EPISODES, log_path=tmp_path / "evaluations.csv")
-    assert selector.keep(pool[lucky], episode=1, frames=100, avg10=-95.0)
-    assert selector.keep(pool[steady], episode=2, frames=200, avg10=-94.0)
+    assert selector.keep(actors[lucky], episode=1, frames=100, avg10=-95.0)
+    assert selector.keep(actors[steady], episode=2, frames=200, avg10=-94.0)
     selector.close()
-    assert selector.best_score == pytest.approx(min(returns[steady][1]), abs=1e-3)
+    assert selector.best_score == pytest.approx(worst[steady][1], abs=1e-3)
+
+
+def test_one_bad_round_does_not_hand_best_pt_to_a_candidate_below_the_incumbent_s_median(
+    pool, tmp_path
+):
+    """The incumbent keeps best.pt through two rounds, then in round 3 does worse than the
+    candidate, which is still below the median of the incumbent's rounds: it stays."""
+    actors, worst = pool
+    incumbent, loser, candidate = next(
+        (a, b, c)
+        for a in actors
+        for b in actors
+        for c in actors
+        if len({a, b, c}) == 3
+        and worst[b][1] <= statistics.median(worst[a][:2])
+        and worst[b][2] <= statistics.median(worst[a][:3])
+        and worst[a][3] < worst[c][3] <= statistics.median(worst[a])
+    )
+    selector = BestActorSelector("normal", EPISODES, log_path=tmp_path / "evaluations.csv")
+    assert selector.keep(actors[incumbent], episode=1, frames=100, avg10=-95.0)
+    assert not selector.keep(actors[loser], episode=2, frames=200, avg10=-94.0)
+    assert not selector.keep(actors[loser], episode=3, frames=300, avg10=-93.0)
+    assert not selector.keep(actors[candidate], episode=4, frames=400, avg10=-92.0)
+    selector.close()
+    last = read_csv(tmp_path / "evaluations.csv")[-1]
+    assert float(last["score"]) > float(last["incumbent_score"])  # it won this round's episodes
+    assert float(last["bar"]) == pytest.approx(statistics.median(worst[incumbent]), abs=1e-3)
+    assert last["incumbent_rounds"] == "4"
+    assert selector.best_score == pytest.approx(worst[incumbent][0], abs=1e-3)
 
 
 def test_a_collapsed_actor_is_refused_after_a_better_one_was_kept(tmp_path):
@@ -239,6 +288,7 @@ def test_a_restored_selector_plays_the_rounds_the_first_one_would(tmp_path):
         {k: v for k, v in r.items() if k != "seconds"} for r in read_csv(tmp_path / "split.csv")
     ]
     assert resumed.rounds == whole.rounds == len(actors)
+    assert resumed.incumbent_worst == whole.incumbent_worst
 
 
 def test_no_scoring_keeps_every_new_best_average(tmp_path):
