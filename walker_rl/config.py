@@ -276,8 +276,9 @@ class CheckpointConfig:
     save_buffer: bool = False
     # Policy checkpoints: at each new best 10-episode training average the actor and best.pt's
     # actor play this many noise-free episodes, drawn anew each time (at most 1000); best.pt
-    # takes the actor if its worst return is the higher (evaluations.csv). 0: best.pt is the
-    # state at the best training average, which can hold an actor its last updates broke.
+    # takes the actor if its worst return beats the median of best.pt's worst returns over
+    # the rounds it has played (evaluations.csv). 0: best.pt is the state at the best
+    # training average, which can hold an actor its last updates broke.
     # 10 rather than 5: on five runs replayed with each, the same choice on four and, on the
     # fifth, an actor that fell in 0 of 100 evaluation episodes rather than 6 (docs/results.md).
     best_eval_episodes: int = 10

@@ -15,8 +15,8 @@ walk fresh episodes again each time a new candidate comes.
 The incumbent is held to what it showed over every round it has played: its bar is the median
 of its worst returns in those rounds (this one included), so one unlucky round does not hand
 ``best.pt`` to a candidate that did no better. The worst return of the latest round alone let
-one run swap an actor that had walked 60 episodes without a fall for one that fell in the
-same round (docs/results.md).
+one run swap an actor that had walked 60 episodes without a fall for one whose worst return
+was -17.4 (docs/results.md).
 """
 
 from __future__ import annotations
