@@ -46,6 +46,16 @@ def test_compare_from_the_command_line(capsys):
     assert main(["--compare", str(ROOT / "no_such_dir")]) == 2
 
 
+def test_paths_with_one_label_are_one_variant(capsys):
+    seeds = sorted(find_runs([CONTROL]))
+    args = ["--compare", *map(str, seeds), *(["--label", "control"] * len(seeds))]
+    assert main(args) == 0
+    (row,) = [line for line in capsys.readouterr().out.splitlines() if "| control |" in line]
+    assert "| control | 5 of 5 |" in row and "23 / 100" in row
+    with pytest.raises(SystemExit):
+        main(["--compare", str(CONTROL), "--label", "a", "--label", "b"])  # two labels, a path
+
+
 def _write_episodes(run, rows):
     run.mkdir()
     lines = ["episode,return,fell,avg10,avg100"]

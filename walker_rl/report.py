@@ -207,15 +207,25 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="one row per run on what came after its first 300: falls, avg100, solved",
     )
     parser.add_argument(
+        "--label",
+        action="append",
+        help="with --compare: one label per path; paths with the same label are one variant",
+    )
+    parser.add_argument(
         "--cap",
         type=int,
         default=200,
         help="with --compare: episodes counted for a run that did not reach 300 (default 200)",
     )
     args = parser.parse_args(argv)
+    if args.label and (not args.compare or len(args.label) != len(args.paths)):
+        parser.error(f"--label needs --compare and one label per path ({len(args.paths)})")
     try:
         if args.compare:
-            variants = {str(path): summarised(find_runs([path])) for path in args.paths}
+            variants: dict[str, list[Path]] = {}
+            for i, path in enumerate(args.paths):
+                label = args.label[i] if args.label else str(path)
+                variants.setdefault(label, []).extend(summarised(find_runs([path])))
         else:
             runs = find_runs(args.paths)
             if not args.long:
