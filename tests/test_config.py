@@ -93,11 +93,14 @@ PROTOCOL_KEYS = (
 )
 
 
-@pytest.mark.parametrize("seed", [0, 4])
-def test_the_runs_behind_the_readme_ran_the_default(seed):
-    """README's first lines quote results/walker_utd4_b100c: each run's config.yaml is what
-    ``python train.py`` composes now, with only the protocol's keys added."""
-    run_config = ROOT / "results" / "walker_utd4_b100c" / f"seed{seed}" / "config.yaml"
+@pytest.mark.parametrize(
+    ("folder", "seed"),
+    [("walker_utd4_median_bar", seed) for seed in (0, 1, 3, 4)] + [("walker_utd4_b100c", 2)],
+)
+def test_the_runs_behind_the_readme_ran_the_default(folder, seed):
+    """README's first lines quote these runs: each run's config.yaml is what ``python
+    train.py`` composes now, with only the protocol's keys added."""
+    run_config = ROOT / "results" / folder / f"seed{seed}" / "config.yaml"
     recorded = OmegaConf.to_container(OmegaConf.load(run_config), resolve=True)
     overrides = [key.format(seed=seed) for key in PROTOCOL_KEYS]
     assert recorded == dataclasses.asdict(compose_train_config(overrides))
