@@ -16,11 +16,12 @@ from __future__ import annotations
 
 import argparse
 import csv
-import statistics
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+
+from walker_rl.selection import incumbent_bar
 
 
 @dataclass(frozen=True)
@@ -57,7 +58,7 @@ def replay_rounds(rows: Sequence[dict[str, str]]) -> Replay:
             worst = [score]
             continue
         worst.append(float(row["incumbent_score"]))
-        bar = statistics.median(worst)
+        bar = incumbent_bar(worst)
         if int(row["played"]) < round_size and score > bar:
             return Replay(len(rows), "unknown", index)
         kept = int(row["played"]) == round_size and score > bar

@@ -25,6 +25,7 @@ import copy
 import math
 import statistics
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 from tensordict.nn import TensorDictModule
@@ -63,6 +64,17 @@ def selection_seeds(round_index: int, episodes: int) -> list[int]:
         raise ValueError(f"episodes={episodes}: must be between 0 and {SEEDS_PER_ROUND}")
     first = SELECTION_SEED + round_index * SEEDS_PER_ROUND
     return list(range(first, first + episodes))
+
+
+def incumbent_bar(incumbent_worst: Sequence[float]) -> float:
+    """The score a candidate has to beat: the median of the incumbent's worst return in each
+    round it has played, the one it won and the current one included.
+
+    Examples:
+        >>> incumbent_bar([308.8, 309.4, -47.2])
+        308.8
+    """
+    return statistics.median(incumbent_worst)
 
 
 class BestActorSelector:
@@ -113,9 +125,9 @@ class BestActorSelector:
         if self.incumbent is not None:
             held, _ = run_episodes(self.incumbent, self.terrain, seeds)
             self.incumbent_worst.append(_worst(held))
-            bar = statistics.median(self.incumbent_worst)
+            bar = incumbent_bar(self.incumbent_worst)
             row |= {
-                "incumbent_score": _worst(held),
+                "incumbent_score": self.incumbent_worst[-1],
                 "incumbent_mean_return": _mean(held),
                 "incumbent_falls": _falls(held),
                 "incumbent_rounds": len(self.incumbent_worst),
