@@ -31,6 +31,9 @@ FIGURES = {
     "train_loop_fps_compiled",
     "default_loop_fps",
     "sb3_fps_default_updates_per_frame",
+    "short_run_seconds_eager",
+    "short_run_seconds_compiled_cold",
+    "short_run_seconds_compiled_warm",
     "flops_per_update_b100",
     "matmul_gflops_1024",
     "sampler_items",
@@ -60,6 +63,8 @@ RATIOS = {
     "train_loop_vs_sb3",
     "train_loop_compiled_vs_sb3",
     "default_loop_vs_sb3_same_updates_per_frame",
+    "short_run_compiled_cold_vs_eager",
+    "short_run_compiled_warm_vs_eager",
     "update_gflops_vs_matmul_peak",
     "fade_vs_uniform_sample_time",
     "fade_vs_uniform_index_time",
@@ -102,7 +107,14 @@ def test_quick_bench_writes_every_figure(tmp_path):
     lines = done.stdout.strip().splitlines()
     assert lines[0] == SMOKE_TEST and SMOKE_TEST in lines[-2]
     assert result["smoke_test"] is True and result["note"] == SMOKE_TEST
-    assert result["sections"] == ["env", "updates", "end_to_end", "arithmetic", "samplers"]
+    assert result["sections"] == [
+        "env",
+        "updates",
+        "end_to_end",
+        "short_run",
+        "arithmetic",
+        "samplers",
+    ]
 
 
 def test_only_samplers_runs_that_section_alone(tmp_path):
@@ -204,3 +216,19 @@ def test_the_default_loop_figure_runs_what_python_train_py_runs(monkeypatch):
     assert config.schedule == default.schedule and config.checkpoint == default.checkpoint
     assert config.replay.sampler == "lap" and config.compile
     assert config.agent.updates_per_frame == measure.default_updates_per_frame() == 4
+
+
+def test_a_second_compiled_run_reuses_the_first_runs_inductor_cache(tmp_path):
+    """The short-run figures rest on inductor's on-disk cache: a first compiled run fills it,
+    and a second one finds every graph there (a custom graph pass without a cache key would
+    make inductor skip the cache and compile again)."""
+    settings = BenchSettings(e2e_frames=150)
+
+    def cached_graphs() -> set[str]:
+        return {path.name for path in (tmp_path / "fxgraph").rglob("*") if path.is_file()}
+
+    assert measure.short_run_seconds(settings, str(tmp_path)) > 0
+    first = cached_graphs()
+    assert first, "the first compiled run wrote no graph into inductor's cache"
+    assert measure.short_run_seconds(settings, str(tmp_path)) > 0
+    assert cached_graphs() == first

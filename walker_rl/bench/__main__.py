@@ -2,8 +2,8 @@
 
 python -m walker_rl.bench                 # the default run, a few minutes
 python -m walker_rl.bench --quick         # a smoke test of every figure (CI), not a measurement
-python -m walker_rl.bench --only samplers  # one section (env, updates, end_to_end, arithmetic,
-                                           # samplers), under a minute for samplers
+python -m walker_rl.bench --only samplers  # one section (env, updates, end_to_end, short_run,
+                                           # arithmetic, samplers), under a minute for samplers
 python -m walker_rl.bench --out my.json --threads 2
 """
 
@@ -42,7 +42,7 @@ QUICK = BenchSettings(
 )
 
 
-SECTIONS = ("env", "updates", "end_to_end", "arithmetic", "samplers")
+SECTIONS = ("env", "updates", "end_to_end", "short_run", "arithmetic", "samplers")
 
 
 def run_all(
@@ -64,6 +64,10 @@ def run_all(
         _updates(s, record, log)
     if "end_to_end" in sections:
         _end_to_end(s, record, log)
+    if "short_run" in sections:
+        log(f"a whole python train.py process of {s.e2e_frames:,} frames (seconds, in turn)")
+        for kind, seconds in measure.short_runs(s).items():
+            record(f"short_run_seconds_{kind}", seconds)
     if "arithmetic" in sections:
         log("arithmetic")
         record("flops_per_update_b100", measure.flops_per_update(s, 100))
@@ -167,6 +171,13 @@ def _ratios(f: dict[str, float | None]) -> dict[str, float | None | str]:
             f, "default_loop_fps", "sb3_fps_default_updates_per_frame"
         ),
         "update_gflops_vs_matmul_peak": update_gflops,
+        # speed of a short compiled run against eager: eager's seconds / compiled's
+        **{
+            f"short_run_{kind}_vs_eager": _ratio(
+                f, "short_run_seconds_eager", f"short_run_seconds_{kind}"
+            )
+            for kind in ("compiled_cold", "compiled_warm")
+        },
     }
     # replay sampling: each sampler's time against the uniform sampler's (lower is better);
     # for the prioritised ones also sample + update_priority against the uniform sample alone

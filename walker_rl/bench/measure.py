@@ -8,8 +8,11 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
 import random
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -437,6 +440,60 @@ def sb3_frames_per_second(s: BenchSettings, updates_per_frame: int = 1) -> float
     seconds = time.perf_counter() - clock.started
     env.close()
     return rate(s.e2e_frames - hp.learning_starts, seconds)
+
+
+TRAIN_SCRIPT = Path(__file__).resolve().parents[2] / "train.py"
+SHORT_RUN_KINDS = ("eager", "compiled_cold", "compiled_warm")
+
+
+def short_run_seconds(s: BenchSettings, cache_dir: str | None) -> float | None:
+    """Wall seconds of a whole ``python train.py total_frames=<s.e2e_frames>`` process, the
+    default recipe at the benchmark's sizes, start-up and compiling included: what a user
+    waits for a short run. ``cache_dir`` is inductor's on-disk cache (``TORCHINDUCTOR_CACHE_DIR``)
+    for a compiled run, empty for a first run on a machine and filled by the runs before it;
+    None runs eager (``compile=false``). None where ``train.py`` is not beside the package.
+    """
+    if not TRAIN_SCRIPT.exists():
+        return None
+    environment = dict(os.environ)
+    if cache_dir is not None:
+        environment["TORCHINDUCTOR_CACHE_DIR"] = cache_dir
+    with tempfile.TemporaryDirectory() as run_dir:
+        command = [
+            sys.executable,
+            str(TRAIN_SCRIPT),
+            f"total_frames={s.e2e_frames}",
+            f"threads={torch.get_num_threads()}",
+            f"agent.hidden_sizes=[{','.join(map(str, s.hidden_sizes))}]",
+            f"agent.batch_size={s.batch_size}",
+            f"compile={cache_dir is not None}".lower(),
+            "progress=false",
+            "logger=none",
+            f"hydra.run.dir={run_dir}/run",
+        ]
+        start = time.perf_counter()
+        done = subprocess.run(command, env=environment, capture_output=True, text=True)
+        seconds = time.perf_counter() - start
+    if done.returncode != 0:
+        raise RuntimeError(f"{' '.join(command)} failed: {done.stderr[-1000:]}")
+    return seconds
+
+
+def short_runs(s: BenchSettings) -> dict[str, float | None]:
+    """Median wall seconds of ``short_run_seconds`` over ``s.e2e_repeats`` rounds, by kind:
+    eager; compiled with an empty inductor cache (a first run); compiled again with the cache
+    the cold run left (every later run on that machine). The kinds alternate, so that a slow
+    spell hits them all."""
+    seconds: dict[str, list[float | None]] = {kind: [] for kind in SHORT_RUN_KINDS}
+    for _ in range(s.e2e_repeats):
+        with tempfile.TemporaryDirectory() as cache_dir:
+            seconds["eager"].append(short_run_seconds(s, None))
+            seconds["compiled_cold"].append(short_run_seconds(s, cache_dir))
+            seconds["compiled_warm"].append(short_run_seconds(s, cache_dir))
+    return {
+        kind: None if None in values else statistics.median(values)
+        for kind, values in seconds.items()
+    }
 
 
 SAMPLERS_AT_SCALE = ("uniform", "fade", "lap", "fade_lap")  # walker_rl.replay.make_sampler's
