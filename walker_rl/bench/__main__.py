@@ -1,6 +1,6 @@
 """``python -m walker_rl.bench``: measure the pipeline's throughput, print a table, write JSON.
 
-python -m walker_rl.bench                 # the default run, a few minutes
+python -m walker_rl.bench                 # the default run: every section
 python -m walker_rl.bench --quick         # a smoke test of every figure (CI), not a measurement
 python -m walker_rl.bench --only samplers  # one section (env, updates, end_to_end, short_run,
                                            # arithmetic, samplers), under a minute for samplers
@@ -176,7 +176,8 @@ def _ratios(f: dict[str, float | None]) -> dict[str, float | None | str]:
             f"short_run_{kind}_vs_eager": _ratio(
                 f, "short_run_seconds_eager", f"short_run_seconds_{kind}"
             )
-            for kind in ("compiled_cold", "compiled_warm")
+            for kind in measure.SHORT_RUN_KINDS
+            if kind != "eager"
         },
     }
     # replay sampling: each sampler's time against the uniform sampler's (lower is better);

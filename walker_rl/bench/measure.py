@@ -352,17 +352,20 @@ def default_loop_frames_per_second(s: BenchSettings) -> float:
     critics, ``default_updates_per_frame()`` updates per frame, compiled losses, checkpoint
     scoring), at the benchmark's sizes, timed as ``train_loop_frames_per_second`` times its
     loop."""
-    config = compose_train_config(
-        [
-            f"total_frames={s.e2e_frames}",
-            f"threads={torch.get_num_threads()}",
-            f"agent.hidden_sizes=[{','.join(map(str, s.hidden_sizes))}]",
-            f"agent.batch_size={s.batch_size}",
-            "progress=false",
-            "logger=none",
-        ]
-    )
-    return _steady_frames_per_second(config)
+    return _steady_frames_per_second(compose_train_config(default_recipe_overrides(s)))
+
+
+def default_recipe_overrides(s: BenchSettings) -> list[str]:
+    """``python train.py`` overrides that run its recipe at the benchmark's sizes, for
+    ``s.e2e_frames`` frames, with the benchmark's threads and nothing logged."""
+    return [
+        f"total_frames={s.e2e_frames}",
+        f"threads={torch.get_num_threads()}",
+        f"agent.hidden_sizes=[{','.join(map(str, s.hidden_sizes))}]",
+        f"agent.batch_size={s.batch_size}",
+        "progress=false",
+        "logger=none",
+    ]
 
 
 def _steady_frames_per_second(config: TrainConfig) -> float:
@@ -462,13 +465,8 @@ def short_run_seconds(s: BenchSettings, cache_dir: str | None) -> float | None:
         command = [
             sys.executable,
             str(TRAIN_SCRIPT),
-            f"total_frames={s.e2e_frames}",
-            f"threads={torch.get_num_threads()}",
-            f"agent.hidden_sizes=[{','.join(map(str, s.hidden_sizes))}]",
-            f"agent.batch_size={s.batch_size}",
+            *default_recipe_overrides(s),
             f"compile={cache_dir is not None}".lower(),
-            "progress=false",
-            "logger=none",
             f"hydra.run.dir={run_dir}/run",
         ]
         start = time.perf_counter()
