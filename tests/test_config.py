@@ -70,13 +70,24 @@ def test_the_default_is_the_walker_recipe_on_the_papers_final_set_up():
     # the batch stays at the paper's starting 100 (the paper's set-up grows it to 512)
     assert cfg.agent.batch_size == paper.agent.batch_size == 100
     assert "batch_size" not in cfg.schedule.active() and "batch_size" in paper.schedule.active()
+    # tau per target update is cut so that the targets move per frame as the paper's do: four
+    # updates per frame update them twice a frame, the paper's one update every other frame
+    target_updates_per_two_frames = 2 * cfg.agent.updates_per_frame // cfg.agent.policy_delay
+    assert target_updates_per_two_frames == 4
+    for ours, papers in (
+        (cfg.agent.tau, paper.agent.tau),
+        (cfg.schedule.tau.end, paper.schedule.tau.end),
+    ):
+        assert ours < papers
+        assert 1 - (1 - ours) ** target_updates_per_two_frames == pytest.approx(papers, abs=0.005)
     # everything else is the paper's final normal set-up, schedules included
     paper_schedules = paper.schedule.active()
     del paper_schedules["batch_size"]
-    assert cfg.schedule.active() == paper_schedules
-    assert (cfg.agent.lr, cfg.agent.tau, cfg.agent.sigma_a, cfg.replay.capacity) == (
+    schedules = cfg.schedule.active()
+    schedules["tau"] = dataclasses.replace(schedules["tau"], end=paper_schedules["tau"].end)
+    assert schedules == paper_schedules
+    assert (cfg.agent.lr, cfg.agent.sigma_a, cfg.replay.capacity) == (
         paper.agent.lr,
-        paper.agent.tau,
         paper.agent.sigma_a,
         paper.replay.capacity,
     )
@@ -95,7 +106,7 @@ PROTOCOL_KEYS = (
 
 @pytest.mark.parametrize(
     ("folder", "seed"),
-    [("walker_utd4_median_bar", seed) for seed in (0, 1, 3, 4)] + [("walker_utd4_b100c", 2)],
+    [("walker_tau_per_frame", seed) for seed in range(5)],
 )
 def test_the_runs_behind_the_readme_ran_the_default(folder, seed):
     """README's first lines quote these runs: each run's config.yaml is what ``python

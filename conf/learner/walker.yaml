@@ -10,6 +10,14 @@ agent:
   # four TD3 updates per env step on batches of 100 (conf/schedule/walker.yaml keeps the batch
   # at 100): fewer frames to 300 than two updates on the paper's growing batch
   updates_per_frame: 4
+env:
+  recipe:
+    # soft-update rate per target update, start -> end. The paper tuned 0.25 -> 0.05 at one
+    # update per frame, where policy_delay 2 moves the targets once every two frames; four
+    # updates per frame move them twice per frame, so 0.07 -> 0.0125 gives the paper's pace
+    # per frame (1 - 0.93^4 = 25% per two frames, 1 - 0.9875^4 = 5%) on either terrain
+    tau: 0.07
+    tau_end: 0.0125
 # torch.compile the losses: the fixed batch size compiles one graph, and compiled updates run
 # faster than eager ones (docs/benchmarks.md); without a working C++ compiler it runs eager
 compile: true
