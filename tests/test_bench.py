@@ -189,17 +189,24 @@ def test_the_train_loop_keeps_the_benchmarks_thread_count():
         torch.set_num_threads(previous)
 
 
-def test_steady_rate_times_the_episodes_after_the_first_update():
-    rows = [
-        {"frames": 60.0, "wall_time": 1.0},  # before the first update at frame 100
-        {"frames": 150.0, "wall_time": 5.0},  # the episode in which updates (compiling) began
-        {"frames": 900.0, "wall_time": 12.0},
-        {"frames": 2000.0, "wall_time": 25.0},
-    ]
-    assert measure.steady_rate(rows, 100, 2000, 30.0) == (2000 - 150) / (25 - 5)
-    # a window under half of the run's frames falls back to the whole run
-    assert measure.steady_rate(rows[:3], 100, 2000, 30.0) == 2000 / 30.0
-    assert measure.steady_rate(rows[:1], 100, 2000, 30.0) == 2000 / 30.0
+def test_steady_rate_times_the_batches_from_the_warm_frame_on():
+    clock = [(10, 0.5), (100, 1.0), (300, 9.0), (900, 12.0), (2000, 25.0)]
+    assert measure.steady_rate(clock, 300) == (2000 - 300) / (25.0 - 9.0)
+    assert measure.steady_rate(clock, 250) == (2000 - 300) / (25.0 - 9.0)
+    # a run too short for the window is timed from its first batch
+    assert measure.steady_rate(clock[:2], 300) == (100 - 10) / (1.0 - 0.5)
+    assert measure.steady_rate(clock, 2000) == (2000 - 10) / (25.0 - 0.5)
+
+
+def test_the_loop_is_timed_by_its_own_batches(monkeypatch):
+    """train() reports every collector batch to on_batch, with the frames so far."""
+    seen = []
+    monkeypatch.setattr(measure, "steady_rate", lambda clock, from_frame: seen.append(clock) or 1.0)
+    measure.train_loop_frames_per_second(BenchSettings(e2e_frames=150), frames_per_batch=10)
+    (clock,) = seen
+    assert [frames for frames, _ in clock] == list(range(10, 151, 10))
+    seconds = [at for _, at in clock]
+    assert seconds == sorted(seconds)
 
 
 def test_the_default_loop_figure_runs_what_python_train_py_runs(monkeypatch):

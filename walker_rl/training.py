@@ -10,6 +10,7 @@ checkpoints.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import torch
@@ -84,12 +85,19 @@ def _restore(
     return summary, tracker, frames, resume["progress"]["update_credit"]
 
 
-def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> Summary:
+def train(
+    cfg: TrainConfig,
+    run_dir: str | Path,
+    resume: dict | None = None,
+    on_batch: Callable[[int], None] | None = None,
+) -> Summary:
     """Trains TD3 (TD3-FORK with ``agent.kind=fork``) as ``cfg`` says, writing everything into
     ``run_dir``; returns the summary.
 
     ``resume`` is a checkpoint of this run (``checkpoints/last.pt``): training continues
-    where it stopped, appending to the logs.
+    where it stopped, appending to the logs. ``on_batch``, if given, is called with the
+    run's frame count after each collector batch and its updates (the benchmark times the
+    loop with it).
     """
     run_dir = Path(run_dir)
     (run_dir / "checkpoints").mkdir(parents=True, exist_ok=True)
@@ -167,6 +175,8 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: dict | None = None) -> 
                 for episode in finished_episodes(batch, frames):
                     books.episode_ended(episode, frames, update_credit)
                 books.batch_ended(frames)
+                if on_batch is not None:
+                    on_batch(frames)
                 if stop.signal is not None:
                     summary.status = "interrupted"
                     break

@@ -46,7 +46,7 @@ from walker_rl.replay import (
     make_replay_buffer,
     make_sampler,
 )
-from walker_rl.run_log import read_episodes, resident_memory_mb
+from walker_rl.run_log import resident_memory_mb
 from walker_rl.training import train
 
 OBSERVATION_SIZE, ACTION_SIZE = 24, 4  # BipedalWalker-v3
@@ -324,10 +324,9 @@ def train_loop_frames_per_second(
 ) -> float:
     """``walker_rl.training.train`` end to end (collect, store, update, log) on normal.
 
-    Timed as a long run would see it: from the end of the first episode that ends after the
-    first update (so start-up, the update-free first frames and compiling are left out) to
-    the end of the last, from the run's own ``episodes.csv``. Where that window holds less
-    than half of the run's frames (tiny runs), the whole run is timed instead.
+    Timed as a long run would see it: by the clock of its collector batches, from the batch
+    that ends ``WARM_FRAMES`` frames after the first update (so start-up, the update-free
+    first frames and compiling are left out) to the last (``steady_rate``).
     """
     config = TrainConfig(
         total_frames=s.e2e_frames,
@@ -368,33 +367,38 @@ def default_recipe_overrides(s: BenchSettings) -> list[str]:
     ]
 
 
+# Frames after the first update that the steady window leaves out: the first updates
+# compile (and recompile once or twice as dynamo's guards settle) within them.
+WARM_FRAMES = 200
+
+
 def _steady_frames_per_second(config: TrainConfig) -> float:
+    clock: list[tuple[int, float]] = []
     with tempfile.TemporaryDirectory() as run_dir:
-        start = time.perf_counter()
-        summary = train(config, run_dir)
-        seconds = time.perf_counter() - start
-        rows = read_episodes(Path(run_dir) / "episodes.csv")
-    return steady_rate(rows, config.agent.learning_starts, summary.frames, seconds)
+        train(config, run_dir, on_batch=lambda frames: clock.append((frames, time.perf_counter())))
+    first_update = max(config.agent.learning_starts, config.agent.batch_size)
+    return steady_rate(clock, first_update + WARM_FRAMES)
 
 
-def steady_rate(
-    rows: list[dict[str, float]], first_update_frame: int, frames: int, seconds: float
-) -> float:
-    """Frames/s between episode ends once updates run; the whole run's if that is too short."""
-    updating = [row for row in rows if row["frames"] > first_update_frame]
-    if len(updating) >= 2:
-        first, last = updating[0], updating[-1]
-        window_seconds = last["wall_time"] - first["wall_time"]
-        if last["frames"] - first["frames"] >= frames / 2 and window_seconds > 0:
-            return rate(int(last["frames"] - first["frames"]), window_seconds)
-    return rate(frames, seconds)
+def steady_rate(clock: Sequence[tuple[int, float]], from_frame: int) -> float:
+    """Frames/s from the first ``(frames, seconds)`` batch-end reading at or after
+    ``from_frame`` to the last; a run too short for that window is timed from its first
+    batch."""
+    if len(clock) < 2:
+        raise ValueError(f"steady_rate needs two batch ends, got {len(clock)}")
+    start = next((i for i, (frames, _) in enumerate(clock) if frames >= from_frame), 0)
+    if start == len(clock) - 1:
+        start = 0
+    (first_frames, first_seconds), (last_frames, last_seconds) = clock[start], clock[-1]
+    return rate(last_frames - first_frames, last_seconds - first_seconds)
 
 
 def sb3_frames_per_second(s: BenchSettings, updates_per_frame: int = 1) -> float | None:
     """Stable-Baselines3's TD3 with the same settings, ``updates_per_frame`` gradient steps
     after each env step; None when it is not installed.
 
-    Timed from its first update (after ``learning_starts`` frames) to the end, as our loop is.
+    Timed from ``WARM_FRAMES`` frames after its first update (after ``learning_starts``
+    frames) to the end, the window our loop is timed in.
     """
     try:
         from stable_baselines3 import TD3
@@ -438,11 +442,14 @@ def sb3_frames_per_second(s: BenchSettings, updates_per_frame: int = 1) -> float
         device="cpu",
         seed=0,
     )
-    clock = _ClockFrom(hp.learning_starts)
+    clock_from = max(hp.learning_starts, hp.batch_size) + WARM_FRAMES
+    if clock_from >= s.e2e_frames:  # a run too short for the window: from its first update
+        clock_from = hp.learning_starts
+    clock = _ClockFrom(clock_from)
     model.learn(total_timesteps=s.e2e_frames, callback=clock)
     seconds = time.perf_counter() - clock.started
     env.close()
-    return rate(s.e2e_frames - hp.learning_starts, seconds)
+    return rate(s.e2e_frames - clock_from, seconds)
 
 
 TRAIN_SCRIPT = Path(__file__).resolve().parents[2] / "train.py"
