@@ -239,3 +239,12 @@ def test_a_second_compiled_run_reuses_the_first_runs_inductor_cache(tmp_path):
     assert first, "the first compiled run wrote no graph into inductor's cache"
     assert measure.short_run_seconds(settings, str(tmp_path)) > 0
     assert cached_graphs() == first
+
+
+def test_the_loops_timed_against_sb3_score_no_checkpoints(monkeypatch):
+    """SB3's settings: no best.pt scoring rounds inside the paper's-TD3 loop's window."""
+    ran = []
+    monkeypatch.setattr(measure, "_steady_frames_per_second", lambda config: ran.append(config))
+    measure.train_loop_frames_per_second(BenchSettings(e2e_frames=700), frames_per_batch=10)
+    (config,) = ran
+    assert config.checkpoint.best_eval_episodes == 0 and config.frames_per_batch == 10

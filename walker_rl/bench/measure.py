@@ -35,6 +35,7 @@ from walker_rl.compose import compose_train_config
 from walker_rl.config import (
     DEFAULT_COMPILE_BACKEND,
     AgentConfig,
+    CheckpointConfig,
     LoggerConfig,
     ReplayConfig,
     TrainConfig,
@@ -337,6 +338,9 @@ def train_loop_frames_per_second(
         progress=False,
         agent=s.agent_config(),
         logger=LoggerConfig(backend="none"),
+        # SB3's settings: no policy checkpoints, whose scoring rounds would play noise-free
+        # episodes inside the window (the default recipe's figure keeps them)
+        checkpoint=CheckpointConfig(best_eval_episodes=0),
     )
     return _steady_frames_per_second(config)
 
