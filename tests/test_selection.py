@@ -72,8 +72,8 @@ def xavier_actor(seed):
 def runs(tmp_path_factory):
     root = tmp_path_factory.mktemp("selection")
     for episodes in (0, EPISODES):
-        # seed 1: three new best averages, so three rounds
-        cfg = compose_train_config([*RUN, "seed=1", f"checkpoint.best_eval_episodes={episodes}"])
+        # seed 6: a new best average in each of its first four episodes, so four rounds
+        cfg = compose_train_config([*RUN, "seed=6", f"checkpoint.best_eval_episodes={episodes}"])
         train(cfg, root / str(episodes))
     return root / "0", root / str(EPISODES)
 
@@ -352,7 +352,7 @@ RESUMED = [
     *TINY,
     "frames_per_batch=1",
     "total_frames=5000",
-    "seed=1",
+    "seed=6",  # new best averages before and after the resume, so rounds on both sides
     "checkpoint.save_buffer=true",
 ]
 
