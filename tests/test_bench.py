@@ -5,10 +5,12 @@ import math
 import subprocess
 import sys
 
+import pytest
 import torch
 
 from walker_rl.bench import SMOKE_TEST, measure
 from walker_rl.bench.measure import BenchSettings
+from walker_rl.config import AgentConfig
 from walker_rl.replay import make_replay_buffer
 
 FIGURES = {
@@ -193,9 +195,23 @@ def test_steady_rate_times_the_batches_from_the_warm_frame_on():
     clock = [(10, 0.5), (100, 1.0), (300, 9.0), (900, 12.0), (2000, 25.0)]
     assert measure.steady_rate(clock, 300) == (2000 - 300) / (25.0 - 9.0)
     assert measure.steady_rate(clock, 250) == (2000 - 300) / (25.0 - 9.0)
-    # a run too short for the window is timed from its first batch
-    assert measure.steady_rate(clock[:2], 300) == (100 - 10) / (1.0 - 0.5)
-    assert measure.steady_rate(clock, 2000) == (2000 - 10) / (25.0 - 0.5)
+    with pytest.raises(ValueError, match="fewer than two batch ends at or after frame 2000"):
+        measure.steady_rate(clock, 2000)
+
+
+@pytest.mark.parametrize(
+    ("learning_starts", "batch_size", "total_frames", "first_update", "warmed"),
+    [(100, 100, 2000, 100, True), (50, 100, 2000, 100, True), (500, 100, 2000, 500, True)]
+    + [(100, 100, 300, 100, False), (100, 100, 150, 100, False)],
+)
+def test_both_loops_are_timed_from_one_window_start(
+    learning_starts, batch_size, total_frames, first_update, warmed
+):
+    """WARM_FRAMES after the first update (at learning_starts, once a batch is stored), or
+    the first update itself when the run ends before that."""
+    agent = AgentConfig(learning_starts=learning_starts, batch_size=batch_size)
+    start = first_update + (measure.WARM_FRAMES if warmed else 0)
+    assert measure.steady_window_start(agent, total_frames) == start
 
 
 def test_the_loop_is_timed_by_its_own_batches(monkeypatch):

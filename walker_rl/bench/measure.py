@@ -376,23 +376,30 @@ def default_recipe_overrides(s: BenchSettings) -> list[str]:
 WARM_FRAMES = 200
 
 
+def steady_window_start(agent: AgentConfig, total_frames: int) -> int:
+    """The frame at which both loops' clocks start (ours and SB3's): ``WARM_FRAMES`` after
+    the first update, or the first update itself in a run too short for that window."""
+    first_update = max(agent.learning_starts, agent.batch_size)
+    warm = first_update + WARM_FRAMES
+    return warm if warm < total_frames else first_update
+
+
 def _steady_frames_per_second(config: TrainConfig) -> float:
     clock: list[tuple[int, float]] = []
     with tempfile.TemporaryDirectory() as run_dir:
         train(config, run_dir, on_batch=lambda frames: clock.append((frames, time.perf_counter())))
-    first_update = max(config.agent.learning_starts, config.agent.batch_size)
-    return steady_rate(clock, first_update + WARM_FRAMES)
+    return steady_rate(clock, steady_window_start(config.agent, config.total_frames))
 
 
 def steady_rate(clock: Sequence[tuple[int, float]], from_frame: int) -> float:
     """Frames/s from the first ``(frames, seconds)`` batch-end reading at or after
-    ``from_frame`` to the last; a run too short for that window is timed from its first
-    batch."""
-    if len(clock) < 2:
-        raise ValueError(f"steady_rate needs two batch ends, got {len(clock)}")
-    start = next((i for i, (frames, _) in enumerate(clock) if frames >= from_frame), 0)
-    if start == len(clock) - 1:
-        start = 0
+    ``from_frame`` to the last."""
+    start = next((i for i, (frames, _) in enumerate(clock) if frames >= from_frame), len(clock))
+    if start >= len(clock) - 1:
+        raise ValueError(
+            f"steady_rate: fewer than two batch ends at or after frame {from_frame} "
+            f"(the run's last is at {clock[-1][0] if clock else 0})"
+        )
     (first_frames, first_seconds), (last_frames, last_seconds) = clock[start], clock[-1]
     return rate(last_frames - first_frames, last_seconds - first_seconds)
 
@@ -401,8 +408,7 @@ def sb3_frames_per_second(s: BenchSettings, updates_per_frame: int = 1) -> float
     """Stable-Baselines3's TD3 with the same settings, ``updates_per_frame`` gradient steps
     after each env step; None when it is not installed.
 
-    Timed from ``WARM_FRAMES`` frames after its first update (after ``learning_starts``
-    frames) to the end, the window our loop is timed in.
+    Timed from ``steady_window_start`` to the end, the window our loop is timed in.
     """
     try:
         from stable_baselines3 import TD3
@@ -446,9 +452,7 @@ def sb3_frames_per_second(s: BenchSettings, updates_per_frame: int = 1) -> float
         device="cpu",
         seed=0,
     )
-    clock_from = max(hp.learning_starts, hp.batch_size) + WARM_FRAMES
-    if clock_from >= s.e2e_frames:  # a run too short for the window: from its first update
-        clock_from = hp.learning_starts
+    clock_from = steady_window_start(hp, s.e2e_frames)
     clock = _ClockFrom(clock_from)
     model.learn(total_timesteps=s.e2e_frames, callback=clock)
     seconds = time.perf_counter() - clock.started
