@@ -82,8 +82,9 @@ def test_every_experiment_runs(experiment, tmp_path):
     cfg = compose_train_config([*TINY, f"experiment={experiment}", "replay.capacity=1000"])
     summary = train(cfg, tmp_path)
     assert summary.status == "finished" and summary.frames == 300
-    first_update = max(cfg.agent.learning_starts, cfg.agent.batch_size)  # buffer must hold a batch
-    assert summary.updates == expected_updates(300, first_update, cfg.frames_per_batch)
+    assert summary.updates == expected_updates(
+        300, cfg.agent.first_update_frame, cfg.frames_per_batch
+    )
     assert read_rows(tmp_path)
 
 
@@ -177,8 +178,7 @@ def test_scheduled_updates_per_frame_sets_the_updates_taken(tmp_path):
     rows = read_rows(tmp_path)
     assert len(rows) >= 3
     assert [float(r["updates_per_frame"]) for r in rows[:3]] == [1.0, 1.0, 3.0]
-    first_update = max(cfg.agent.learning_starts, cfg.agent.batch_size)
-    one_per_frame = expected_updates(600, first_update, cfg.frames_per_batch)
+    one_per_frame = expected_updates(600, cfg.agent.first_update_frame, cfg.frames_per_batch)
     tripled = 600 - int(rows[1]["frames"])  # frames after episode 2 get two more updates each
     assert one_per_frame + 2 * (tripled - cfg.frames_per_batch) <= summary.updates
     assert summary.updates <= one_per_frame + 2 * tripled

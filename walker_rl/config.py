@@ -181,6 +181,12 @@ class AgentConfig:
         _at_least("agent.random_init_episodes", self.random_init_episodes, 0)
         _one_of("agent.critic_loss", self.critic_loss, CRITIC_LOSSES)
 
+    @property
+    def first_update_frame(self) -> int:
+        """Transitions stored before the first update: ``learning_starts``, and at least one
+        batch of the starting ``batch_size`` (a batch-size schedule can move it later)."""
+        return max(self.learning_starts, self.batch_size)
+
 
 @dataclass
 class ReplayConfig:

@@ -379,9 +379,8 @@ WARM_FRAMES = 200
 def steady_window_start(agent: AgentConfig, total_frames: int) -> int:
     """The frame at which both loops' clocks start (ours and SB3's): ``WARM_FRAMES`` after
     the first update, or the first update itself in a run too short for that window."""
-    first_update = max(agent.learning_starts, agent.batch_size)
-    warm = first_update + WARM_FRAMES
-    return warm if warm < total_frames else first_update
+    warm = agent.first_update_frame + WARM_FRAMES
+    return warm if warm < total_frames else agent.first_update_frame
 
 
 def _steady_frames_per_second(config: TrainConfig) -> float:
