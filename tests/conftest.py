@@ -25,6 +25,11 @@ TINY = [
 ]
 
 
+NEEDS_CUDA = pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
+# For tests parametrised over devices: "cuda" runs where a GPU is present and skips elsewhere.
+DEVICES = ["cpu", pytest.param("cuda", marks=NEEDS_CUDA)]
+
+
 def expected_updates(total_frames: int, first_update: int, frames_per_batch: int) -> int:
     """Updates in a run of ``total_frames`` (a multiple of the batch), one per frame.
 

@@ -7,6 +7,7 @@ import sys
 
 import pytest
 import torch
+from conftest import DEVICES, NEEDS_CUDA
 
 from walker_rl.bench import SMOKE_TEST, measure
 from walker_rl.bench.measure import BenchSettings
@@ -177,6 +178,54 @@ def test_bench_rejects_bad_threads():
     )
     assert done.returncode == 2
     assert "--threads=0: must be at least 1" in done.stderr
+
+
+BAD_DEVICES = ["tpu", "cuda:x"] + ([] if torch.cuda.is_available() else ["cuda"])
+
+
+@pytest.mark.parametrize("device", BAD_DEVICES)
+def test_bench_rejects_a_device_it_cannot_use_in_one_line(device):
+    done = subprocess.run(
+        [sys.executable, "-m", "walker_rl.bench", "--quick", "--device", device],
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 2
+    assert (
+        done.stderr.strip()
+        .splitlines()[-1]
+        .startswith(f"python -m walker_rl.bench: error: --device={device}: ")
+    )
+
+
+@pytest.mark.parametrize("device", DEVICES)
+def test_both_of_our_loops_run_on_the_benchmarks_device(device, monkeypatch):
+    """train.py's own default is device=auto (the GPU where there is one): the benchmark must
+    not time our loops on a GPU and SB3's on the CPU, or the other way round."""
+    ran = []
+    monkeypatch.setattr(measure, "_steady_frames_per_second", lambda config: ran.append(config))
+    settings = BenchSettings(e2e_frames=700, device=device)
+    measure.train_loop_frames_per_second(settings)
+    measure.default_loop_frames_per_second(settings)
+    assert [config.device for config in ran] == [device, device]
+    assert measure.bench_agent(settings).device == torch.device(device)
+
+
+@NEEDS_CUDA
+def test_quick_bench_on_cuda_writes_every_figure_of_its_sections(tmp_path):
+    out = tmp_path / "bench.json"
+    command = [sys.executable, "-m", "walker_rl.bench", "--quick", "--device", "cuda"]
+    done = subprocess.run(
+        [*command, "--only", "updates", "end_to_end", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    result = json.loads(out.read_text())
+    assert result["settings"]["device"] == "cuda" and result["machine"]["gpus"]
+    for name, value in result["figures"].items():
+        assert value is None or (math.isfinite(value) and value > 0), name
 
 
 def test_the_train_loop_keeps_the_benchmarks_thread_count():

@@ -7,6 +7,7 @@ import pytest
 import torch
 import torch._dynamo
 import torch._inductor.config
+from conftest import DEVICES
 from torch._dynamo.utils import counters
 
 from walker_rl.agent import TD3Agent
@@ -46,18 +47,21 @@ def flat_parameters(agent: TD3Agent) -> torch.Tensor:
     return torch.cat([p.detach().flatten() for p in agent.loss.parameters()])
 
 
+@pytest.mark.parametrize("device", DEVICES)
 @pytest.mark.parametrize("hp", [HP, WALKER_HP], ids=["td3", "walker"])
 @pytest.mark.parametrize("backend", COMPILE_BACKENDS)
-def test_compiled_update_matches_eager(normal_env, buffer, backend, hp):
+def test_compiled_update_matches_eager(normal_env, buffer, backend, hp, device):
     torch.manual_seed(0)
-    eager = TD3Agent(24, normal_env.action_spec, hp)
+    eager = TD3Agent(24, normal_env.action_spec, hp, device=device)
     torch.manual_seed(0)
-    compiled = TD3Agent(24, normal_env.action_spec, hp, compile=True, compile_backend=backend)
+    compiled = TD3Agent(
+        24, normal_env.action_spec, hp, device=device, compile=True, compile_backend=backend
+    )
     assert torch.equal(flat_parameters(eager), flat_parameters(compiled))
     # inductor draws its own random numbers unless told to use eager's generator
     with torch._inductor.config.patch(fallback_random=True):
         for step in range(4):  # two critic-only and two critic + actor updates
-            batch = buffer.sample(64)
+            batch = buffer.sample(64).to(device)
             eager_batch, compiled_batch = batch.clone(), batch.clone()
             torch.manual_seed(step)
             eager_losses = eager.update(eager_batch)
@@ -73,9 +77,8 @@ def test_compiled_update_matches_eager(normal_env, buffer, backend, hp):
     torch.testing.assert_close(
         flat_parameters(compiled), flat_parameters(eager), rtol=1e-5, atol=1e-6
     )
-    assert not torch.equal(
-        flat_parameters(eager), flat_parameters(TD3Agent(24, normal_env.action_spec, hp))
-    )
+    fresh = TD3Agent(24, normal_env.action_spec, hp, device=device)
+    assert not torch.equal(flat_parameters(eager), flat_parameters(fresh))
 
 
 @pytest.mark.parametrize("backend", COMPILE_BACKENDS)

@@ -10,7 +10,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
-from conftest import ROOT, TINY, run_train
+from conftest import NEEDS_CUDA, ROOT, TINY, run_train
 
 from walker_rl.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from walker_rl.evaluation import load_actor, run_episodes, summarize
@@ -93,8 +93,11 @@ def test_solved_needs_100_consecutive_episodes_averaging_300():
     assert summarize(bad)["solved"] is False and summarize(bad)["fraction_fell"] > 0
 
 
-@pytest.mark.parametrize("video_format", ["mp4", "gif"])
-def test_video_decodes_with_one_frame_per_step(trained_run, tmp_path, video_format):
+@pytest.mark.parametrize(
+    "video_format,device",
+    [("mp4", "cpu"), ("gif", "cpu"), pytest.param("mp4", "cuda", marks=NEEDS_CUDA)],
+)
+def test_video_decodes_with_one_frame_per_step(trained_run, tmp_path, video_format, device):
     import imageio.v3 as iio
 
     result = run_eval(
@@ -102,6 +105,7 @@ def test_video_decodes_with_one_frame_per_step(trained_run, tmp_path, video_form
         "episodes=1",
         "video=true",
         f"video_format={video_format}",
+        f"device={device}",  # the actor's device; the env steps on the CPU
         out_dir=tmp_path,
     )
     assert result.returncode == 0, result.stderr

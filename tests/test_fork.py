@@ -6,7 +6,7 @@ import csv
 
 import pytest
 import torch
-from conftest import TINY, assert_same_optimizer_moments, run_train, whole_and_resumed
+from conftest import DEVICES, TINY, assert_same_optimizer_moments, run_train, whole_and_resumed
 from tensordict import TensorDict
 from torchrl.objectives import TD3Loss, ValueEstimators
 
@@ -281,8 +281,10 @@ def test_a_tiny_fork_run(terrain, tmp_path):
     assert (tmp_path / "checkpoints" / "best.pt").is_file()
 
 
-def test_resume_of_a_fork_run_reaches_the_uninterrupted_state(tmp_path):
+@pytest.mark.parametrize("device", DEVICES)
+def test_resume_of_a_fork_run_reaches_the_uninterrupted_state(device, tmp_path):
     small = [*FORK_TINY, "frames_per_batch=1", "total_frames=5000", "checkpoint.save_buffer=true"]
+    small.append(f"device={device}")
     whole, split = whole_and_resumed(*small, tmp_path=tmp_path)
     a = load_checkpoint(whole / "checkpoints" / "last.pt")["agent"]
     b = load_checkpoint(split / "checkpoints" / "last.pt")["agent"]

@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 import torch
 from conftest import (
+    DEVICES,
     ROOT,
     TINY,
     assert_same_optimizer_moments,
@@ -46,10 +47,12 @@ def episodes(run_dir):
         return list(csv.DictReader(file))
 
 
-def test_resume_reaches_the_state_of_an_uninterrupted_run(tmp_path):
-    whole, split = whole_and_resumed(*SMALL, tmp_path=tmp_path)
+@pytest.mark.parametrize("device", DEVICES)
+def test_resume_reaches_the_state_of_an_uninterrupted_run(device, tmp_path):
+    whole, split = whole_and_resumed(*SMALL, f"device={device}", tmp_path=tmp_path)
     a = load_checkpoint(whole / "checkpoints" / "last.pt")
     b = load_checkpoint(split / "checkpoints" / "last.pt")
+    assert ("cuda" in a["rng"]) == (device == "cuda")  # the target noise's generators
     assert a["summary"]["episodes"] == b["summary"]["episodes"] == 4
     assert a["progress"]["frames"] == b["progress"]["frames"]
     assert a["agent"]["num_updates"] == b["agent"]["num_updates"]

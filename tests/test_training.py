@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 import yaml
-from conftest import TINY, expected_updates, run_train
+from conftest import DEVICES, TINY, expected_updates, run_train
 from test_config import options
 
 from walker_rl.checkpoint import load_checkpoint, save_checkpoint
@@ -57,11 +57,14 @@ def check_run_dir(run_dir, terrain):
     return rows
 
 
+@pytest.mark.parametrize("device", DEVICES)
 @pytest.mark.parametrize("terrain", ["normal", "hardcore"])
-def test_train_py_writes_a_complete_run_directory(terrain, tmp_path):
-    # the default as it is, compiled losses included
+def test_train_py_writes_a_complete_run_directory(terrain, device, tmp_path):
+    # the default as it is, compiled losses and best.pt scoring included
     default = [option for option in TINY if option != "compile=false"]
-    result = run_train(*default, "total_frames=400", f"env={terrain}", run_dir=tmp_path / "run")
+    result = run_train(
+        *default, "total_frames=400", f"env={terrain}", f"device={device}", run_dir=tmp_path / "run"
+    )
     assert ("running eager" in result.stderr) == (inductor_failure() is not None)
     check_run_dir(tmp_path / "run", terrain)
     config = yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())

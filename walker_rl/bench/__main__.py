@@ -5,6 +5,7 @@ python -m walker_rl.bench --quick         # a smoke test of every figure (CI), n
 python -m walker_rl.bench --only samplers  # one section (env, updates, end_to_end, short_run,
                                            # arithmetic, samplers), under a minute for samplers
 python -m walker_rl.bench --out my.json --threads 2
+python -m walker_rl.bench --device cuda   # networks, updates and batches on the GPU, SB3's too
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import sys
 import time
 import warnings
 from collections.abc import Callable
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from datetime import date, datetime, timezone
 from pathlib import Path
 
@@ -27,7 +28,13 @@ import torch
 
 from walker_rl.bench import SMOKE_TEST, measure
 from walker_rl.bench.measure import BenchSettings
-from walker_rl.config import COMPILE_BACKENDS, DEFAULT_COMPILE_BACKEND
+from walker_rl.config import (
+    COMPILE_BACKENDS,
+    DEFAULT_COMPILE_BACKEND,
+    ConfigError,
+    check_device,
+    resolve_device,
+)
 
 QUICK = BenchSettings(
     repeats=1,
@@ -228,6 +235,7 @@ def machine() -> dict:
         "python": platform.python_version(),
         "torch": torch.__version__,
         "threads": torch.get_num_threads(),
+        "gpus": [torch.cuda.get_device_name(i) for i in range(torch.cuda.device_count())],
     }
 
 
@@ -273,12 +281,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--threads", type=int, default=1, help="torch threads (default 1, as train.py)"
     )
+    parser.add_argument(
+        "--device",
+        default="cpu",
+        help="where every timed loop keeps its networks and batches: cpu (default), auto, cuda "
+        "or cuda:N; the env steps on the CPU",
+    )
     args = parser.parse_args(argv)
     if args.threads < 1:
         parser.error(f"--threads={args.threads}: must be at least 1")
+    try:
+        check_device(args.device)
+    except ConfigError as error:
+        parser.error(f"--{error}")
     torch.set_num_threads(args.threads)
     warnings.filterwarnings("ignore")
-    settings = QUICK if args.quick else BenchSettings()
+    settings = replace(QUICK if args.quick else BenchSettings(), device=resolve_device(args.device))
     sections = tuple(name for name in SECTIONS if name in (args.only or SECTIONS))
     if args.quick:
         print(SMOKE_TEST)

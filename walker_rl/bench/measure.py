@@ -66,6 +66,10 @@ class BenchSettings:
     sampler_items: int = 2_000_000  # stored transitions for the sampler and memory figures
     samples: int = 500  # buffer.sample calls per sampler run
     sampler_rounds: int = 15  # sampler runs, each sampler once per round in a new order
+    # where the networks, their updates and the sampled batches live, for every loop timed
+    # (ours, plain PyTorch's, SB3's); the env always steps on the CPU, the samplers' figures
+    # stay there too
+    device: str = "cpu"
 
     def agent_config(self, kind: str = "td3") -> AgentConfig:
         """The hyperparameters every implementation runs with: train.py's, at these sizes
@@ -79,15 +83,23 @@ def median_of(repeats: int, run: Callable[[], float]) -> float:
     return statistics.median(run() for _ in range(repeats))
 
 
+def synchronize() -> None:
+    """Waits for queued CUDA work (none without CUDA), so that a clock read after it counts it."""
+    if torch.cuda.is_initialized():
+        torch.cuda.synchronize()
+
+
 def calls_per_second(call: Callable[[], object], calls: int, repeats: int, warmup: int) -> float:
     """Median rate of ``call`` over ``repeats`` runs of ``calls`` calls, after ``warmup``."""
     for _ in range(warmup):
         call()
 
     def run() -> float:
+        synchronize()
         start = time.perf_counter()
         for _ in range(calls):
             call()
+        synchronize()
         return rate(calls, time.perf_counter() - start)
 
     return median_of(repeats, run)
@@ -144,6 +156,7 @@ def bench_agent(
         OBSERVATION_SIZE,
         env.action_spec,
         s.agent_config(kind),
+        device=s.device,
         compile=compile_backend is not None,
         compile_backend=compile_backend or DEFAULT_COMPILE_BACKEND,
     )
@@ -158,6 +171,9 @@ def bench_collector(
         agent.exploration_policy,
         frames_per_batch=frames_per_batch,
         total_frames=total_frames,
+        env_device="cpu",
+        policy_device=agent.device,
+        storing_device=agent.device,
         auto_register_policy_transforms=False,
     )
 
@@ -200,9 +216,11 @@ def random_transitions(n: int, generator: torch.Generator | None = None) -> Tens
     )
 
 
-def filled_buffer(sampler: str = "uniform") -> TensorDictReplayBuffer:
+def filled_buffer(
+    sampler: str = "uniform", device: str | torch.device = "cpu"
+) -> TensorDictReplayBuffer:
     """The buffer the update figures sample from: 20,000 random transitions, capacity 1e5."""
-    buffer = make_replay_buffer(100_000, sampler)
+    buffer = make_replay_buffer(100_000, sampler, device=device)
     buffer.extend(random_transitions(20_000, torch.Generator().manual_seed(0)))
     return buffer
 
@@ -222,7 +240,7 @@ def pipeline_update(
     variant scripts swap in other parts this way).
     """
     agent = bench_agent(s, compile_backend=compile_backend, kind=kind)
-    buffer = filled_buffer(sampler)
+    buffer = filled_buffer(sampler, s.device)
     if prepare is not None:
         prepare(agent, buffer)
     return lambda: agent.update(buffer.sample(batch_size))
@@ -262,6 +280,7 @@ def plain_td3(s: BenchSettings) -> PlainTD3:
         policy_noise=hp.sigma_t,
         noise_clip=hp.noise_clip,
         policy_delay=hp.policy_delay,
+        device=s.device,
     )
 
 
@@ -288,10 +307,10 @@ def plain_update(
     """
     td3 = plain_td3(s)
     step = td3.update if make_step is None else make_step(td3)
-    store = plain_rows(20_000, torch.Generator().manual_seed(0))
+    store = [column.to(s.device) for column in plain_rows(20_000, torch.Generator().manual_seed(0))]
 
     def update() -> object:
-        index = torch.randint(0, 20_000, (batch_size,))
+        index = torch.randint(0, 20_000, (batch_size,), device=s.device)
         return step(*[column[index] for column in store])
 
     return update
@@ -330,6 +349,7 @@ def train_loop_frames_per_second(
     first frames and compiling are left out) to the last (``steady_rate``).
     """
     config = TrainConfig(
+        device=s.device,
         total_frames=s.e2e_frames,
         frames_per_batch=frames_per_batch,
         compile=compile_backend is not None,
@@ -364,6 +384,7 @@ def default_recipe_overrides(s: BenchSettings) -> list[str]:
     return [
         f"total_frames={s.e2e_frames}",
         f"threads={torch.get_num_threads()}",
+        f"device={s.device}",
         f"agent.hidden_sizes=[{','.join(map(str, s.hidden_sizes))}]",
         f"agent.batch_size={s.batch_size}",
         "progress=false",
@@ -448,7 +469,7 @@ def sb3_frames_per_second(s: BenchSettings, updates_per_frame: int = 1) -> float
         target_policy_noise=hp.sigma_t,
         target_noise_clip=hp.noise_clip,
         policy_kwargs={"net_arch": list(hp.hidden_sizes)},
-        device="cpu",
+        device=s.device,
         seed=0,
     )
     clock_from = steady_window_start(hp, s.e2e_frames)

@@ -34,6 +34,7 @@ class PlainTD3:
         action_size: length of an action vector (actions lie in [-1, 1]).
         hidden_sizes: hidden layer widths of every network.
         lr, gamma, tau, policy_noise, noise_clip, policy_delay: TD3's hyperparameters.
+        device: where the networks live (the batches passed to ``update`` must be there too).
 
     Examples:
         >>> import torch
@@ -55,11 +56,12 @@ class PlainTD3:
         policy_noise: float = 0.2,
         noise_clip: float = 0.5,
         policy_delay: int = 2,
+        device: str | torch.device = "cpu",
     ) -> None:
-        self.actor = _mlp([observation_size, *hidden_sizes, action_size], nn.Tanh())
+        self.actor = _mlp([observation_size, *hidden_sizes, action_size], nn.Tanh()).to(device)
         self.critics = nn.ModuleList(
             _mlp([observation_size + action_size, *hidden_sizes, 1]) for _ in range(2)
-        )
+        ).to(device)
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critics_target = copy.deepcopy(self.critics).requires_grad_(False)
         self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=lr, fused=True)
