@@ -34,6 +34,7 @@ import torch
 from torch.profiler import ProfilerActivity, profile
 
 from walker_rl.bench import SMOKE_TEST
+from walker_rl.bench.end_to_end import sb3_frames_per_second
 from walker_rl.bench.measure import (
     BenchSettings,
     calls_per_second,
@@ -41,7 +42,6 @@ from walker_rl.bench.measure import (
     flops_per_update,
     pipeline_update,
     plain_update,
-    sb3_frames_per_second,
 )
 from walker_rl.bench.variants import no_recompiles
 

@@ -9,7 +9,7 @@ import pytest
 import torch
 from conftest import DEVICES, NEEDS_CUDA
 
-from walker_rl.bench import SMOKE_TEST, measure
+from walker_rl.bench import SMOKE_TEST, end_to_end, measure, samplers
 from walker_rl.bench.measure import BenchSettings
 from walker_rl.config import AgentConfig
 from walker_rl.replay import make_replay_buffer
@@ -154,14 +154,14 @@ def test_help_and_the_ratios_of_sections_not_run():
 
 def test_sampler_priorities_are_heavy_tailed_and_acceptance_exact():
     generator = torch.Generator().manual_seed(0)
-    errors = measure.td_errors(200_000, generator).abs()
+    errors = samplers.td_errors(200_000, generator).abs()
     assert 0.5 < errors.median() < 2.0  # most |TD| near the floor of 1
     assert errors.max() > 50  # a Student-t(3) tail, not a Gaussian's
     buffer = make_replay_buffer(1000, "fade_lap")
     buffer.extend(measure.random_transitions(1000))
-    buffer.update_priority(torch.arange(1000), measure.td_errors(1000, generator))
+    buffer.update_priority(torch.arange(1000), samplers.td_errors(1000, generator))
     sampler = buffer.sampler
-    accepted = measure.acceptance_rate(sampler, 1000)
+    accepted = samplers.acceptance_rate(sampler, 1000)
     # rejection keeps a candidate with probability weight / bound; estimate it by drawing
     ranks = torch.randint(1, 1001, (200_000,), generator=generator)
     slots = sampler._storage_index(ranks, 1000, 1000)
@@ -203,10 +203,10 @@ def test_both_of_our_loops_run_on_the_benchmarks_device(device, monkeypatch):
     """train.py's own default is device=auto (the GPU where there is one): the benchmark must
     not time our loops on a GPU and SB3's on the CPU, or the other way round."""
     ran = []
-    monkeypatch.setattr(measure, "_steady_frames_per_second", lambda config: ran.append(config))
+    monkeypatch.setattr(end_to_end, "_steady_frames_per_second", lambda config: ran.append(config))
     settings = BenchSettings(e2e_frames=700, device=device)
-    measure.train_loop_frames_per_second(settings)
-    measure.default_loop_frames_per_second(settings)
+    end_to_end.train_loop_frames_per_second(settings)
+    end_to_end.default_loop_frames_per_second(settings)
     assert [config.device for config in ran] == [device, device]
     assert measure.bench_agent(settings).device == torch.device(device)
 
@@ -233,7 +233,7 @@ def test_the_train_loop_keeps_the_benchmarks_thread_count():
     previous = torch.get_num_threads()
     torch.set_num_threads(2)
     try:
-        fps = measure.train_loop_frames_per_second(BenchSettings(e2e_frames=150))
+        fps = end_to_end.train_loop_frames_per_second(BenchSettings(e2e_frames=150))
         assert fps > 0
         assert torch.get_num_threads() == 2
     finally:
@@ -242,10 +242,10 @@ def test_the_train_loop_keeps_the_benchmarks_thread_count():
 
 def test_steady_rate_times_the_batches_from_the_warm_frame_on():
     clock = [(10, 0.5), (100, 1.0), (300, 9.0), (900, 12.0), (2000, 25.0)]
-    assert measure.steady_rate(clock, 300) == (2000 - 300) / (25.0 - 9.0)
-    assert measure.steady_rate(clock, 250) == (2000 - 300) / (25.0 - 9.0)
+    assert end_to_end.steady_rate(clock, 300) == (2000 - 300) / (25.0 - 9.0)
+    assert end_to_end.steady_rate(clock, 250) == (2000 - 300) / (25.0 - 9.0)
     with pytest.raises(ValueError, match="fewer than two batch ends at or after frame 2000"):
-        measure.steady_rate(clock, 2000)
+        end_to_end.steady_rate(clock, 2000)
 
 
 @pytest.mark.parametrize(
@@ -259,15 +259,17 @@ def test_both_loops_are_timed_from_one_window_start(
     """WARM_FRAMES after the first update (at learning_starts, once a batch is stored), or
     the first update itself when the run ends before that."""
     agent = AgentConfig(learning_starts=learning_starts, batch_size=batch_size)
-    start = first_update + (measure.WARM_FRAMES if warmed else 0)
-    assert measure.steady_window_start(agent, total_frames) == start
+    start = first_update + (end_to_end.WARM_FRAMES if warmed else 0)
+    assert end_to_end.steady_window_start(agent, total_frames) == start
 
 
 def test_the_loop_is_timed_by_its_own_batches(monkeypatch):
     """train() reports every collector batch to on_batch, with the frames so far."""
     seen = []
-    monkeypatch.setattr(measure, "steady_rate", lambda clock, from_frame: seen.append(clock) or 1.0)
-    measure.train_loop_frames_per_second(BenchSettings(e2e_frames=150), frames_per_batch=10)
+    monkeypatch.setattr(
+        end_to_end, "steady_rate", lambda clock, from_frame: seen.append(clock) or 1.0
+    )
+    end_to_end.train_loop_frames_per_second(BenchSettings(e2e_frames=150), frames_per_batch=10)
     (clock,) = seen
     assert [frames for frames, _ in clock] == list(range(10, 151, 10))
     seconds = [at for _, at in clock]
@@ -275,19 +277,18 @@ def test_the_loop_is_timed_by_its_own_batches(monkeypatch):
 
 
 def test_the_default_loop_figure_runs_what_python_train_py_runs(monkeypatch):
-    from walker_rl.bench import measure
     from walker_rl.compose import compose_train_config
 
     ran = []
-    monkeypatch.setattr(measure, "_steady_frames_per_second", lambda config: ran.append(config))
-    measure.default_loop_frames_per_second(measure.BenchSettings(e2e_frames=700))
+    monkeypatch.setattr(end_to_end, "_steady_frames_per_second", lambda config: ran.append(config))
+    end_to_end.default_loop_frames_per_second(measure.BenchSettings(e2e_frames=700))
     (config,) = ran
     default = compose_train_config()
     assert config.total_frames == 700 and config.logger.backend == "none"
     assert config.agent == default.agent and config.replay == default.replay
     assert config.schedule == default.schedule and config.checkpoint == default.checkpoint
     assert config.replay.sampler == "lap" and config.compile
-    assert config.agent.updates_per_frame == measure.default_updates_per_frame() == 4
+    assert config.agent.updates_per_frame == end_to_end.default_updates_per_frame() == 4
 
 
 def test_a_second_compiled_run_reuses_the_first_runs_inductor_cache(tmp_path):
@@ -299,17 +300,17 @@ def test_a_second_compiled_run_reuses_the_first_runs_inductor_cache(tmp_path):
     def cached_graphs() -> set[str]:
         return {path.name for path in (tmp_path / "fxgraph").rglob("*") if path.is_file()}
 
-    assert measure.short_run_seconds(settings, str(tmp_path)) > 0
+    assert end_to_end.short_run_seconds(settings, str(tmp_path)) > 0
     first = cached_graphs()
     assert first, "the first compiled run wrote no graph into inductor's cache"
-    assert measure.short_run_seconds(settings, str(tmp_path)) > 0
+    assert end_to_end.short_run_seconds(settings, str(tmp_path)) > 0
     assert cached_graphs() == first
 
 
 def test_the_loops_timed_against_sb3_score_no_checkpoints(monkeypatch):
     """SB3's settings: no best.pt scoring rounds inside the paper's-TD3 loop's window."""
     ran = []
-    monkeypatch.setattr(measure, "_steady_frames_per_second", lambda config: ran.append(config))
-    measure.train_loop_frames_per_second(BenchSettings(e2e_frames=700), frames_per_batch=10)
+    monkeypatch.setattr(end_to_end, "_steady_frames_per_second", lambda config: ran.append(config))
+    end_to_end.train_loop_frames_per_second(BenchSettings(e2e_frames=700), frames_per_batch=10)
     (config,) = ran
     assert config.checkpoint.best_eval_episodes == 0 and config.frames_per_batch == 10

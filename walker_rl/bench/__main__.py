@@ -26,7 +26,7 @@ from pathlib import Path
 
 import torch
 
-from walker_rl.bench import SMOKE_TEST, measure
+from walker_rl.bench import SMOKE_TEST, end_to_end, measure, samplers
 from walker_rl.bench.measure import BenchSettings
 from walker_rl.config import (
     COMPILE_BACKENDS,
@@ -73,7 +73,7 @@ def run_all(
         _end_to_end(s, record, log)
     if "short_run" in sections:
         log(f"a whole python train.py process of {s.e2e_frames:,} frames (seconds, in turn)")
-        for kind, seconds in measure.short_runs(s).items():
+        for kind, seconds in end_to_end.short_runs(s).items():
             record(f"short_run_seconds_{kind}", seconds)
     if "arithmetic" in sections:
         log("arithmetic")
@@ -81,7 +81,7 @@ def run_all(
         record("matmul_gflops_1024", measure.matmul_gflops(s, 1024))
     if "samplers" in sections:
         log(f"replay sampling at {s.sampler_items:,} items (batch {s.batch_size})")
-        for name, value in measure.sampler_at_scale(s).items():
+        for name, value in samplers.sampler_at_scale(s).items():
             record(f"sampler_{name}", value)
 
     ratios = {name: value for name, value in _ratios(figures).items() if value is not NOT_RUN}
@@ -119,24 +119,24 @@ def _updates(s: BenchSettings, record, log) -> None:
 
 def _end_to_end(s: BenchSettings, record, log) -> None:
     log("end to end (in turn)")
-    end_to_end = {
-        "train_loop_fps": lambda: measure.train_loop_frames_per_second(s),
-        "sb3_fps": lambda: measure.sb3_frames_per_second(s),
-        "train_loop_fps_batch10": lambda: measure.train_loop_frames_per_second(
+    loops = {
+        "train_loop_fps": lambda: end_to_end.train_loop_frames_per_second(s),
+        "sb3_fps": lambda: end_to_end.sb3_frames_per_second(s),
+        "train_loop_fps_batch10": lambda: end_to_end.train_loop_frames_per_second(
             s, frames_per_batch=10
         ),
-        "train_loop_fps_compiled": lambda: measure.train_loop_frames_per_second(
+        "train_loop_fps_compiled": lambda: end_to_end.train_loop_frames_per_second(
             s, frames_per_batch=10, compile_backend=DEFAULT_COMPILE_BACKEND
         ),
         # python train.py's recipe, and SB3 taking as many updates per frame
-        "default_loop_fps": lambda: measure.default_loop_frames_per_second(s),
-        "sb3_fps_default_updates_per_frame": lambda: measure.sb3_frames_per_second(
-            s, measure.default_updates_per_frame()
+        "default_loop_fps": lambda: end_to_end.default_loop_frames_per_second(s),
+        "sb3_fps_default_updates_per_frame": lambda: end_to_end.sb3_frames_per_second(
+            s, end_to_end.default_updates_per_frame()
         ),
     }
-    runs: dict[str, list[float | None]] = {name: [] for name in end_to_end}
+    runs: dict[str, list[float | None]] = {name: [] for name in loops}
     for _ in range(s.e2e_repeats):  # in turn, so that a slow spell hits them all
-        for name, run in end_to_end.items():
+        for name, run in loops.items():
             runs[name].append(run())
     for name, values in runs.items():
         record(name, _median(values))
@@ -183,18 +183,18 @@ def _ratios(f: dict[str, float | None]) -> dict[str, float | None | str]:
             f"short_run_{kind}_vs_eager": _ratio(
                 f, "short_run_seconds_eager", f"short_run_seconds_{kind}"
             )
-            for kind in measure.SHORT_RUN_KINDS
+            for kind in end_to_end.SHORT_RUN_KINDS
             if kind != "eager"
         },
     }
     # replay sampling: each sampler's time against the uniform sampler's (lower is better);
     # for the prioritised ones also sample + update_priority against the uniform sample alone
-    for sampler in ("fade", *measure.PRIORITISED):
+    for sampler in ("fade", *samplers.PRIORITISED):
         for what in ("sample", "index"):
             ratios[f"{sampler}_vs_uniform_{what}_time"] = _ratio(
                 f, f"sampler_{sampler}_{what}_us", f"sampler_uniform_{what}_us"
             )
-    for sampler in measure.PRIORITISED:
+    for sampler in samplers.PRIORITISED:
         ratios[f"{sampler}_sample_update_vs_uniform_sample_time"] = _ratio(
             f, f"sampler_{sampler}_sample_update_us", "sampler_uniform_sample_us"
         )

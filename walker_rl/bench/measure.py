@@ -1,27 +1,20 @@
-"""The benchmark's measurements, one function per figure, each returning plain numbers.
+"""The benchmark's settings and timing helpers, and its figures of the parts: the raw env,
+the collector, one update (ours, TD3-FORK's, plain PyTorch's) and the arithmetic it needs.
 
 Each timed function runs ``repeats`` times and reports the median, after a warm-up that is
-not timed. Network sizes, batch size and settings come from ``BenchSettings``.
+not timed. Network sizes, batch size and settings come from ``BenchSettings``. Whole loops
+are timed in ``end_to_end``, the replay samplers at scale in ``samplers``.
 """
 
 from __future__ import annotations
 
-import itertools
-import math
-import os
 import random
 import statistics
-import subprocess
-import sys
-import tempfile
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
-from functools import partial
-from pathlib import Path
 
 import gymnasium as gym
-import numpy as np
 import torch
 from tensordict import TensorDict
 from torch.utils.flop_counter import FlopCounterMode
@@ -31,24 +24,14 @@ from torchrl.envs import EnvBase
 
 from walker_rl.agent import TD3Agent, make_agent
 from walker_rl.bench.plain_td3 import PlainTD3
-from walker_rl.compose import compose_train_config
 from walker_rl.config import (
     DEFAULT_COMPILE_BACKEND,
     AgentConfig,
-    CheckpointConfig,
-    LoggerConfig,
-    ReplayConfig,
-    TrainConfig,
 )
 from walker_rl.envs import ENV_ID, make_env
 from walker_rl.replay import (
-    DirectGatherStorage,
-    PrioritizedFadeSampler,
     make_replay_buffer,
-    make_sampler,
 )
-from walker_rl.run_log import resident_memory_mb
-from walker_rl.training import train
 
 OBSERVATION_SIZE, ACTION_SIZE = 24, 4  # BipedalWalker-v3
 
@@ -337,303 +320,3 @@ def matmul_gflops(s: BenchSettings, size: int = 1024) -> float:
     a, b = torch.randn(size, size), torch.randn(size, size)
     products_per_second = calls_per_second(lambda: a @ b, 20, s.repeats, warmup=3)
     return 2 * size**3 * products_per_second / 1e9
-
-
-def train_loop_frames_per_second(
-    s: BenchSettings, frames_per_batch: int = 1, compile_backend: str | None = None
-) -> float:
-    """``walker_rl.training.train`` end to end (collect, store, update, log) on normal.
-
-    Timed as a long run would see it: by the clock of its collector batches, from the batch
-    that ends ``WARM_FRAMES`` frames after the first update (so start-up, the update-free
-    first frames and compiling are left out) to the last (``steady_rate``).
-    """
-    config = TrainConfig(
-        device=s.device,
-        total_frames=s.e2e_frames,
-        frames_per_batch=frames_per_batch,
-        compile=compile_backend is not None,
-        compile_backend=compile_backend or DEFAULT_COMPILE_BACKEND,
-        threads=torch.get_num_threads(),  # train() sets it: keep the benchmark's
-        progress=False,
-        agent=s.agent_config(),
-        logger=LoggerConfig(backend="none"),
-        # SB3's settings: no policy checkpoints, whose scoring rounds would play noise-free
-        # episodes inside the window (the default recipe's figure keeps them)
-        checkpoint=CheckpointConfig(best_eval_episodes=0),
-    )
-    return _steady_frames_per_second(config)
-
-
-def default_updates_per_frame() -> int:
-    """Updates per env step of ``python train.py``'s recipe (conf/learner/walker.yaml)."""
-    return int(compose_train_config().agent.updates_per_frame)
-
-
-def default_loop_frames_per_second(s: BenchSettings) -> float:
-    """``python train.py``'s own recipe end to end (conf/'s defaults: LAP replay, LayerNorm
-    critics, ``default_updates_per_frame()`` updates per frame, compiled losses, checkpoint
-    scoring), at the benchmark's sizes, timed as ``train_loop_frames_per_second`` times its
-    loop."""
-    return _steady_frames_per_second(compose_train_config(default_recipe_overrides(s)))
-
-
-def default_recipe_overrides(s: BenchSettings) -> list[str]:
-    """``python train.py`` overrides that run its recipe at the benchmark's sizes, for
-    ``s.e2e_frames`` frames, with the benchmark's threads and nothing logged."""
-    return [
-        f"total_frames={s.e2e_frames}",
-        f"threads={torch.get_num_threads()}",
-        f"device={s.device}",
-        f"agent.hidden_sizes=[{','.join(map(str, s.hidden_sizes))}]",
-        f"agent.batch_size={s.batch_size}",
-        "progress=false",
-        "logger=none",
-    ]
-
-
-# Frames after the first update that the steady window leaves out: the first updates
-# compile (and recompile once or twice as dynamo's guards settle) within them.
-WARM_FRAMES = 200
-
-
-def steady_window_start(agent: AgentConfig, total_frames: int) -> int:
-    """The frame at which both loops' clocks start (ours and SB3's): ``WARM_FRAMES`` after
-    the first update, or the first update itself in a run too short for that window."""
-    warm = agent.first_update_frame + WARM_FRAMES
-    return warm if warm < total_frames else agent.first_update_frame
-
-
-def _steady_frames_per_second(config: TrainConfig) -> float:
-    clock: list[tuple[int, float]] = []
-    with tempfile.TemporaryDirectory() as run_dir:
-        train(config, run_dir, on_batch=lambda frames: clock.append((frames, time.perf_counter())))
-    return steady_rate(clock, steady_window_start(config.agent, config.total_frames))
-
-
-def steady_rate(clock: Sequence[tuple[int, float]], from_frame: int) -> float:
-    """Frames/s from the first ``(frames, seconds)`` batch-end reading at or after
-    ``from_frame`` to the last."""
-    start = next((i for i, (frames, _) in enumerate(clock) if frames >= from_frame), len(clock))
-    if start >= len(clock) - 1:
-        raise ValueError(
-            f"steady_rate: fewer than two batch ends at or after frame {from_frame} "
-            f"(the run's last is at {clock[-1][0] if clock else 0})"
-        )
-    (first_frames, first_seconds), (last_frames, last_seconds) = clock[start], clock[-1]
-    return rate(last_frames - first_frames, last_seconds - first_seconds)
-
-
-def sb3_frames_per_second(s: BenchSettings, updates_per_frame: int = 1) -> float | None:
-    """Stable-Baselines3's TD3 with the same settings, ``updates_per_frame`` gradient steps
-    after each env step; None when it is not installed.
-
-    Timed from ``steady_window_start`` to the end, the window our loop is timed in.
-    """
-    try:
-        from stable_baselines3 import TD3
-        from stable_baselines3.common.callbacks import BaseCallback
-        from stable_baselines3.common.noise import NormalActionNoise
-    except ImportError:
-        return None
-
-    class _ClockFrom(BaseCallback):
-        """Notes the time at which SB3 has taken ``frame`` steps."""
-
-        def __init__(self, frame: int) -> None:
-            super().__init__()
-            self.frame, self.started = frame, time.perf_counter()
-
-        def _on_step(self) -> bool:
-            if self.num_timesteps == self.frame:
-                self.started = time.perf_counter()
-            return True
-
-    hp = s.agent_config()
-    env = gym.make(ENV_ID)
-    # the same exploration as our collector: Gaussian noise of std sigma_a on every action
-    noise = NormalActionNoise(mean=np.zeros(ACTION_SIZE), sigma=np.full(ACTION_SIZE, hp.sigma_a))
-    model = TD3(
-        "MlpPolicy",
-        env,
-        learning_rate=hp.lr,
-        buffer_size=ReplayConfig().capacity,
-        learning_starts=hp.learning_starts,
-        batch_size=hp.batch_size,
-        tau=hp.tau,
-        gamma=hp.gamma,
-        train_freq=1,
-        gradient_steps=updates_per_frame,
-        action_noise=noise,
-        policy_delay=hp.policy_delay,
-        target_policy_noise=hp.sigma_t,
-        target_noise_clip=hp.noise_clip,
-        policy_kwargs={"net_arch": list(hp.hidden_sizes)},
-        device=s.device,
-        seed=0,
-    )
-    clock_from = steady_window_start(hp, s.e2e_frames)
-    clock = _ClockFrom(clock_from)
-    model.learn(total_timesteps=s.e2e_frames, callback=clock)
-    seconds = time.perf_counter() - clock.started
-    env.close()
-    return rate(s.e2e_frames - clock_from, seconds)
-
-
-TRAIN_SCRIPT = Path(__file__).resolve().parents[2] / "train.py"
-SHORT_RUN_KINDS = ("eager", "compiled_cold", "compiled_warm")
-
-
-def short_run_seconds(s: BenchSettings, cache_dir: str | None) -> float | None:
-    """Wall seconds of a whole ``python train.py total_frames=<s.e2e_frames>`` process, the
-    default recipe at the benchmark's sizes, start-up and compiling included: what a user
-    waits for a short run. ``cache_dir`` is inductor's on-disk cache (``TORCHINDUCTOR_CACHE_DIR``)
-    for a compiled run, empty for a first run on a machine and filled by the runs before it;
-    None runs eager (``compile=false``). None where ``train.py`` is not beside the package.
-    """
-    if not TRAIN_SCRIPT.exists():
-        return None
-    environment = dict(os.environ)
-    if cache_dir is not None:
-        environment["TORCHINDUCTOR_CACHE_DIR"] = cache_dir
-    with tempfile.TemporaryDirectory() as run_dir:
-        command = [
-            sys.executable,
-            str(TRAIN_SCRIPT),
-            *default_recipe_overrides(s),
-            f"compile={cache_dir is not None}".lower(),
-            f"hydra.run.dir={run_dir}/run",
-        ]
-        start = time.perf_counter()
-        done = subprocess.run(command, env=environment, capture_output=True, text=True)
-        seconds = time.perf_counter() - start
-    if done.returncode != 0:
-        raise RuntimeError(f"{' '.join(command)} failed: {done.stderr[-1000:]}")
-    return seconds
-
-
-def short_runs(s: BenchSettings) -> dict[str, float | None]:
-    """Median wall seconds of ``short_run_seconds`` over ``s.e2e_repeats`` rounds, by kind:
-    eager; compiled with an empty inductor cache (a first run); compiled again with the cache
-    the cold run left (every later run on that machine). The kinds alternate, so that a slow
-    spell hits them all."""
-    seconds: dict[str, list[float | None]] = {kind: [] for kind in SHORT_RUN_KINDS}
-    for _ in range(s.e2e_repeats):
-        with tempfile.TemporaryDirectory() as cache_dir:
-            seconds["eager"].append(short_run_seconds(s, None))
-            seconds["compiled_cold"].append(short_run_seconds(s, cache_dir))
-            seconds["compiled_warm"].append(short_run_seconds(s, cache_dir))
-    return {
-        kind: None if None in values else statistics.median(values)
-        for kind, values in seconds.items()
-    }
-
-
-SAMPLERS_AT_SCALE = ("uniform", "fade", "lap", "fade_lap")  # walker_rl.replay.make_sampler's
-PRIORITISED = ("lap", "fade_lap")
-TD_SCALE = 2.0  # of the benchmark's TD errors (td_errors)
-
-
-def td_errors(n: int, generator: torch.Generator) -> torch.Tensor:
-    """``n`` heavy-tailed TD errors: ``TD_SCALE`` times Student-t draws, 3 degrees of freedom.
-
-    With LAP's floor of 1 and alpha of 0.4, most priorities are 1 and a few reach 4-10 at
-    2e6 items, so the sampler's rejection keeps a realistic share of its candidates.
-    """
-    normal = torch.randn(n, generator=generator)
-    chi2 = torch.randn(n, 3, generator=generator).pow(2).sum(-1)
-    return TD_SCALE * normal / (chi2 / 3).sqrt()
-
-
-def acceptance_rate(sampler: PrioritizedFadeSampler, n: int) -> float:
-    """The share of uniform candidates that ``sampler``'s rejection keeps with ``n`` items
-    stored: the mean of their weights over the bound they are tested against."""
-    ranks = torch.arange(1, n + 1)
-    slots = sampler._storage_index(ranks, n, sampler.priority.numel())
-    weights, top = sampler.priority[slots].double(), sampler._bound
-    if sampler.fade is not None:
-        weights = weights * torch.tanh(sampler.fade * (ranks.double() / n) ** 2)
-        top *= math.tanh(sampler.fade)
-    return float(weights.mean() / top)
-
-
-def sampler_at_scale(s: BenchSettings) -> dict[str, float]:
-    """Each replay sampler on one full storage of ``s.sampler_items``, side by side; its memory.
-
-    The samplers are ``walker_rl.replay.make_sampler``'s (TorchRL's ``RandomSampler``,
-    ``FadeSampler``, and ``PrioritizedFadeSampler`` without and with fade, LAP's alpha 0.4
-    and floor 1), each in a ``TensorDictReplayBuffer`` over the same ``DirectGatherStorage``
-    (the pipeline's storage; full, so its ``get`` is ``LazyTensorStorage``'s). The
-    prioritised samplers see the storage's writes through their ``extend`` hook, then every
-    item gets a priority from heavy-tailed TD errors (``td_errors``) through
-    ``buffer.update_priority``, as training gives them.
-
-    Returns, per sampler, the microseconds per ``buffer.sample(batch_size)`` (index drawing
-    and gathering) and per index draw alone; for the prioritised ones also per
-    ``buffer.sample`` followed by ``buffer.update_priority`` of that batch with new TD errors
-    (training does one per update), and the share of candidates the rejection keeps. All are
-    timed in ``s.sampler_rounds`` rounds of ``s.samples`` calls each, every round in a new
-    order (``round_orders``), median over rounds. Also the process's resident memory growth
-    when the storage is filled (the prioritised samplers' tables, 4 bytes per slot each, are
-    made after it), and the raw bytes of the stored tensors.
-    """
-    n = s.sampler_items
-    rss_before = resident_memory_mb()
-    storage = DirectGatherStorage(n)  # the pipeline's storage
-    uniform = TensorDictReplayBuffer(storage=storage, sampler=make_sampler("uniform"))
-    chunk = 100_000
-    generator = torch.Generator().manual_seed(0)
-    for first in range(0, n, chunk):
-        uniform.extend(random_transitions(min(chunk, n - first), generator))
-    rss_after = resident_memory_mb()  # the storage's memory, before any priority table
-    raw_mb = sum(t.nbytes for t in storage._storage.values(True, True)) / 1e6
-    buffers = {"uniform": uniform}
-    for name in SAMPLERS_AT_SCALE[1:]:
-        sampler = make_sampler(name, 7.0, n)
-        sampler.extend(torch.arange(n))  # the writes it missed, through its own hook
-        buffers[name] = TensorDictReplayBuffer(storage=storage, sampler=sampler)
-    for name in PRIORITISED:
-        buffers[name].update_priority(torch.arange(n), td_errors(n, generator))
-
-    b = s.batch_size
-    errors = td_errors(s.samples * b, generator).reshape(s.samples, b)
-    calls = {}
-    for name, buffer in buffers.items():
-        calls[f"{name}_sample"] = partial(buffer.sample, b)
-        calls[f"{name}_index"] = partial(buffer.sampler.sample, storage, b)
-        if name in PRIORITISED:
-            calls[f"{name}_sample_update"] = _sample_and_update(buffer, b, errors)
-    times: dict[str, list[float]] = {name: [] for name in calls}
-    for name in calls:  # warm-up
-        for _ in range(20):
-            calls[name]()
-    for order in round_orders(list(calls), s.sampler_rounds):
-        for name in order:
-            call = calls[name]
-            start = time.perf_counter()
-            for _ in range(s.samples):
-                call()
-            times[name].append((time.perf_counter() - start) / s.samples * 1e6)
-    result: dict[str, float] = {"items": n}
-    for name, values in times.items():
-        result[f"{name}_us"] = statistics.median(values)
-    for name in PRIORITISED:
-        result[f"{name}_acceptance"] = acceptance_rate(buffers[name].sampler, n)
-    result["buffer_raw_mb"] = raw_mb
-    result["buffer_rss_mb"] = rss_after - rss_before
-    return result
-
-
-def _sample_and_update(
-    buffer: TensorDictReplayBuffer, batch_size: int, errors: torch.Tensor
-) -> Callable[[], object]:
-    """``buffer.sample`` then ``buffer.update_priority`` of its rows, the TD errors taken in
-    turn from the rows of ``errors``, as training calls them after each update."""
-    rows = itertools.cycle(errors)
-
-    def call() -> object:
-        batch = buffer.sample(batch_size)
-        buffer.update_priority(batch["index"], next(rows))
-        return batch
-
-    return call
