@@ -208,7 +208,9 @@ def test_both_of_our_loops_run_on_the_benchmarks_device(device, monkeypatch):
     end_to_end.train_loop_frames_per_second(settings)
     end_to_end.default_loop_frames_per_second(settings)
     assert [config.device for config in ran] == [device, device]
+    assert f"device={device}" in end_to_end.default_recipe_overrides(settings)  # short runs
     assert measure.bench_agent(settings).device == torch.device(device)
+    assert next(measure.plain_td3(settings).actor.parameters()).device.type == device
 
 
 @NEEDS_CUDA
@@ -216,16 +218,14 @@ def test_quick_bench_on_cuda_writes_every_figure_of_its_sections(tmp_path):
     out = tmp_path / "bench.json"
     command = [sys.executable, "-m", "walker_rl.bench", "--quick", "--device", "cuda"]
     done = subprocess.run(
-        [*command, "--only", "updates", "end_to_end", "--out", str(out)],
-        capture_output=True,
-        text=True,
-        timeout=900,
+        [*command, "--out", str(out)], capture_output=True, text=True, timeout=900
     )
     assert done.returncode == 0, done.stderr[-2000:]
     result = json.loads(out.read_text())
-    assert result["settings"]["device"] == "cuda" and result["machine"]["gpus"]
+    assert result["settings"]["device"] == "cuda" and result["machine"]["gpu"]
+    assert set(result["figures"]) == FIGURES
     for name, value in result["figures"].items():
-        assert value is None or (math.isfinite(value) and value > 0), name
+        assert isinstance(value, float | int) and math.isfinite(value) and value > 0, name
 
 
 def test_the_train_loop_keeps_the_benchmarks_thread_count():

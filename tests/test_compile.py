@@ -77,6 +77,7 @@ def test_compiled_update_matches_eager(normal_env, buffer, backend, hp, device):
     torch.testing.assert_close(
         flat_parameters(compiled), flat_parameters(eager), rtol=1e-5, atol=1e-6
     )
+    torch.manual_seed(0)  # the weights both agents started from
     fresh = TD3Agent(24, normal_env.action_spec, hp, device=device)
     assert not torch.equal(flat_parameters(eager), flat_parameters(fresh))
 

@@ -223,7 +223,9 @@ def _fmt(value: float | None) -> str:
     return f"{value:,.3g}" if abs(value) < 100 else f"{value:,.0f}"
 
 
-def machine() -> dict:
+def machine(device: str = "cpu") -> dict:
+    """Where and when the figures were taken; the GPU's name only where ``device`` is one
+    (asking for it would start CUDA in a CPU run)."""
     return {
         "date": date.today().isoformat(),
         "utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
@@ -235,7 +237,8 @@ def machine() -> dict:
         "python": platform.python_version(),
         "torch": torch.__version__,
         "threads": torch.get_num_threads(),
-        "gpus": [torch.cuda.get_device_name(i) for i in range(torch.cuda.device_count())],
+        "device": device,
+        "gpu": torch.cuda.get_device_name(device) if device.startswith("cuda") else None,
     }
 
 
@@ -304,7 +307,7 @@ def main(argv: list[str] | None = None) -> int:
     result = {
         "smoke_test": args.quick,
         **({"note": SMOKE_TEST} if args.quick else {}),
-        "machine": machine(),
+        "machine": machine(settings.device),
         "settings": asdict(settings),
         "sections": list(sections),
         **run_all(settings, sections=sections),

@@ -67,9 +67,11 @@ def median_of(repeats: int, run: Callable[[], float]) -> float:
 
 
 def synchronize() -> None:
-    """Waits for queued CUDA work (none without CUDA), so that a clock read after it counts it."""
+    """Waits for the work queued on every GPU (none without CUDA), so that a clock read after
+    it counts that work."""
     if torch.cuda.is_initialized():
-        torch.cuda.synchronize()
+        for index in range(torch.cuda.device_count()):
+            torch.cuda.synchronize(index)
 
 
 def calls_per_second(call: Callable[[], object], calls: int, repeats: int, warmup: int) -> float:
@@ -307,7 +309,7 @@ def plain_update_steps_per_second(s: BenchSettings, batch_size: int) -> float:
 def flops_per_update(s: BenchSettings, batch_size: int) -> float:
     """FLOPs of one TD3 update (mean over a critic-only and a critic+actor step)."""
     td3 = plain_td3(s)
-    batch = plain_rows(batch_size, torch.Generator().manual_seed(0))
+    batch = [row.to(s.device) for row in plain_rows(batch_size, torch.Generator().manual_seed(0))]
     counter = FlopCounterMode(display=False)
     with counter:
         td3.update(*batch)
@@ -317,6 +319,6 @@ def flops_per_update(s: BenchSettings, batch_size: int) -> float:
 
 def matmul_gflops(s: BenchSettings, size: int = 1024) -> float:
     """Dense float32 ``size`` x ``size`` matrix products per second, in GFLOP/s."""
-    a, b = torch.randn(size, size), torch.randn(size, size)
+    a, b = (torch.randn(size, size, device=s.device) for _ in range(2))
     products_per_second = calls_per_second(lambda: a @ b, 20, s.repeats, warmup=3)
     return 2 * size**3 * products_per_second / 1e9
