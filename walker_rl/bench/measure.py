@@ -269,9 +269,12 @@ def plain_td3(s: BenchSettings) -> PlainTD3:
     )
 
 
-def plain_rows(batch_size: int, generator: torch.Generator) -> list[torch.Tensor]:
-    """``random_transitions`` as ``PlainTD3.update``'s five arguments (terminated as floats)."""
-    data = random_transitions(batch_size, generator)
+def plain_rows(
+    batch_size: int, generator: torch.Generator, device: str | torch.device = "cpu"
+) -> list[torch.Tensor]:
+    """``random_transitions`` as ``PlainTD3.update``'s five arguments (terminated as floats),
+    on ``device``."""
+    data = random_transitions(batch_size, generator).to(device)
     return [
         data["observation"],
         data["action"],
@@ -292,7 +295,7 @@ def plain_update(
     """
     td3 = plain_td3(s)
     step = td3.update if make_step is None else make_step(td3)
-    store = [column.to(s.device) for column in plain_rows(20_000, torch.Generator().manual_seed(0))]
+    store = plain_rows(20_000, torch.Generator().manual_seed(0), s.device)
 
     def update() -> object:
         index = torch.randint(0, 20_000, (batch_size,), device=s.device)
@@ -309,7 +312,7 @@ def plain_update_steps_per_second(s: BenchSettings, batch_size: int) -> float:
 def flops_per_update(s: BenchSettings, batch_size: int) -> float:
     """FLOPs of one TD3 update (mean over a critic-only and a critic+actor step)."""
     td3 = plain_td3(s)
-    batch = [row.to(s.device) for row in plain_rows(batch_size, torch.Generator().manual_seed(0))]
+    batch = plain_rows(batch_size, torch.Generator().manual_seed(0), s.device)
     counter = FlopCounterMode(display=False)
     with counter:
         td3.update(*batch)
