@@ -12,6 +12,7 @@ from walker_rl.report import (
     long_run_table,
     main,
     variant_table,
+    window_table,
 )
 
 CONTROL = ROOT / "results" / "paper_normal_fpb10"
@@ -97,3 +98,20 @@ def test_compare_and_long_are_one_or_the_other():
     with pytest.raises(SystemExit) as stop:
         main(["--compare", "--long", str(CONTROL)])
     assert stop.value.code == 2
+
+
+def test_the_window_table_sets_runs_side_by_side_episode_for_episode(tmp_path):
+    _write_episodes(tmp_path / "a", [(e, 10.0 * e, e % 2, float(e), 0.0) for e in range(1, 11)])
+    _write_episodes(tmp_path / "b", [(e, -100.0, 1, -100.0, -100.0) for e in range(1, 8)])
+    first, second = window_table([tmp_path / "a", tmp_path / "b"], every=5).splitlines()[2:]
+    # a: returns 10-50 then 60-100, falls on odd episodes; b stops at episode 7
+    assert first == "| 1-5 | 30.0, 3, 5.0 | -100.0, 5, -100.0 |"
+    assert second == "| 6-10 | 80.0, 2, 10.0 | -100.0, 2, -100.0 (to 7) |"
+
+
+@pytest.mark.parametrize("every", ["0", "-3"])
+def test_every_must_be_positive(every, capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(["--every", every, str(CONTROL)])
+    assert stop.value.code == 2
+    assert f"--every {every}: must be an integer >= 1" in capsys.readouterr().err

@@ -6,7 +6,9 @@ over the runs that reached it. With ``--compare``, one row per folder of runs (a
 seeds): medians, interquartile means with a bootstrap 95% interval, and the best.pt scores
 that ``eval.py`` wrote into each run's ``eval/eval.json``. With ``--long``, one row per run on
 what came after its first 10-episode average of 300: falls, 100-episode averages and the
-episode at which Gym's "solved" (a 100-episode average >= 300) first held.
+episode at which Gym's "solved" (a 100-episode average >= 300) first held. With
+``--every N``, runs side by side episode for episode: one row per N episodes, with each
+run's mean return, falls and 10-episode average at the window's end.
 """
 
 from __future__ import annotations
@@ -184,6 +186,32 @@ def long_run_table(runs: Sequence[Path], at: Sequence[int] = (150, 200, 250)) ->
     return "\n".join(lines)
 
 
+def window_table(runs: Sequence[Path], every: int = 100) -> str:
+    """Runs side by side, one row per ``every`` episodes: each run's mean raw return over
+    the window, its falls in it, and its 10-episode average at the window's last episode
+    (``-`` where a run has not reached the window; ``(to E)`` where it stopped inside it at
+    episode E)."""
+    logs = {run: read_episodes(run / "episodes.csv") for run in runs}
+    longest = max((len(rows) for rows in logs.values()), default=0)
+    header = " | ".join(f"{run}: mean, falls, avg10 at the end" for run in runs)
+    lines = [f"| episodes | {header} |", "|---|" + "---|" * len(runs)]
+    for start in range(1, longest + 1, every):
+        end = start + every - 1
+        cells = []
+        for rows in logs.values():
+            window = [r for r in rows if start <= r["episode"] <= end]
+            if not window:
+                cells.append("-")
+                continue
+            mean = statistics.mean(r["return"] for r in window)
+            falls = sum(int(r["fell"]) for r in window)
+            last = int(window[-1]["episode"])
+            partial = "" if last == end else f" (to {last})"
+            cells.append(f"{mean:.1f}, {falls}, {window[-1]['avg10']:.1f}{partial}")
+        lines.append(f"| {start}-{end} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def _minutes(seconds: float | None) -> str:
     return "-" if seconds is None else f"{seconds / 60:.1f} min"
 
@@ -206,6 +234,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         action="store_true",
         help="one row per run on what came after its first 300: falls, avg100, solved",
     )
+    table.add_argument(
+        "--every",
+        type=int,
+        metavar="N",
+        help="runs side by side, one row per N episodes: mean return, falls, avg10",
+    )
     parser.add_argument(
         "--label",
         action="append",
@@ -218,6 +252,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="with --compare: episodes counted for a run that did not reach 300 (default 200)",
     )
     args = parser.parse_args(argv)
+    if args.every is not None and args.every < 1:
+        parser.error(f"--every {args.every}: must be an integer >= 1")
     if args.label and (not args.compare or len(args.label) != len(args.paths)):
         parser.error(f"--label needs --compare and one label per path ({len(args.paths)})")
     try:
@@ -228,7 +264,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 variants.setdefault(label, []).extend(summarised(find_runs([path])))
         else:
             runs = find_runs(args.paths)
-            if not args.long:
+            if not args.long and args.every is None:
                 runs = summarised(runs)
     except FileNotFoundError as error:
         print(f"error: {error}", file=sys.stderr)
@@ -237,6 +273,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(variant_table(variants, args.cap))
     elif args.long:
         print(long_run_table(runs))
+    elif args.every is not None:
+        print(window_table(runs, args.every))
     else:
         print(markdown_table(run_rows(runs)))
     return 0
