@@ -328,6 +328,7 @@ TRAIN_FREE = {
 EVAL_OUT_OF_RANGE = {
     "episodes": ["0"],
     "seed": ["-1", "99999999999", str(MAX_SEED + 1)],
+    "max_steps": ["0", "1601", "2.5"],
     "env": ["moon"],
     "video_episodes": ["-1"],
     "video_format": ["avi"],

@@ -74,6 +74,14 @@ def test_eval_py_plays_another_terrain(trained_run, tmp_path):
     assert json.loads((tmp_path / "eval.json").read_text())["terrain"] == "hardcore"
 
 
+def test_max_steps_ends_each_episode_there(trained_run):
+    actor, _ = load_actor(trained_run)
+    full, _ = run_episodes(actor, "normal", [3, 4])
+    assert min(result.length for result in full) > 5  # neither falls within five steps
+    cut, _ = run_episodes(actor, "normal", [3, 4], max_steps=5)
+    assert [result.length for result in cut] == [5, 5]
+
+
 def test_same_seed_same_numbers_and_terrain_override(trained_run):
     actor, _ = load_actor(trained_run)
     first = summarize(run_episodes(actor, "normal", [3, 4])[0])
@@ -103,6 +111,7 @@ def test_video_decodes_with_one_frame_per_step(trained_run, tmp_path, video_form
     result = run_eval(
         f"checkpoint={trained_run}",
         "episodes=1",
+        "max_steps=120",  # a video of 120 frames at most, not of up to 1600
         "video=true",
         f"video_format={video_format}",
         f"device={device}",  # the actor's device; the env steps on the CPU
@@ -112,6 +121,7 @@ def test_video_decodes_with_one_frame_per_step(trained_run, tmp_path, video_form
     report = json.loads((tmp_path / "eval.json").read_text())
     (video,) = report["videos"]
     length = report["per_episode"][0]["length"]
+    assert length <= 120 and report["max_steps"] == 120
     frames = iio.imread(video, index=None)
     assert frames.shape[-1] == 3 and frames.std() > 0
     if video_format == "mp4":

@@ -153,6 +153,7 @@ def test_eval_sends_statistics_and_video_to_wandb(tmp_path):
             "eval.py",
             f"checkpoint={tmp_path / 'run'}",
             "episodes=1",
+            "max_steps=50",
             "video=true",
             "video_format=gif",
             "wandb=true",

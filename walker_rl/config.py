@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
 TERRAINS = ("normal", "hardcore")
+EPISODE_TIME_LIMIT = 1600  # BipedalWalker-v3 truncates its episodes after this many steps
 SAMPLERS = ("uniform", "fade", "lap", "fade_lap")
 PRIORITISED_SAMPLERS = ("lap", "fade_lap")
 CRITIC_LOSSES = ("l2", "huber")
@@ -382,6 +383,9 @@ class EvalConfig:
     checkpoint: str | None = None  # a .pt file, or a run directory (its checkpoints/best.pt)
     episodes: int = 100  # deterministic episodes (no exploration noise)
     seed: int = 1000  # episode i runs with seed + i
+    # steps after which an episode ends, 1..1600 (BipedalWalker-v3's own time limit);
+    # fewer make quick looks and short videos, and scores that are not the env's returns
+    max_steps: int = 1600
     env: str | None = None  # normal | hardcore; None: the terrain the agent was trained on
     video: bool = False  # record the first video_episodes episodes
     video_episodes: int = 1  # with video: how many of the first episodes to record
@@ -396,6 +400,8 @@ class EvalConfig:
             raise ConfigError("checkpoint=None: give checkpoint=PATH (a .pt file or a run dir)")
         _at_least("episodes", self.episodes, 1)
         check_seed("seed", self.seed)
+        _whole_number_at_least_one("max_steps", self.max_steps)
+        _at_most("max_steps", self.max_steps, EPISODE_TIME_LIMIT)
         if self.env is not None:
             _one_of("env", self.env, TERRAINS)
         _at_least("video_episodes", self.video_episodes, 0)

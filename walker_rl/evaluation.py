@@ -13,12 +13,10 @@ import torch
 from tensordict.nn import TensorDictModule
 
 from walker_rl.checkpoint import CheckpointError, load_checkpoint
-from walker_rl.config import EvalConfig, resolve_device
+from walker_rl.config import EPISODE_TIME_LIMIT, EvalConfig, resolve_device
 from walker_rl.envs import FALL_REWARD, make_gym_env
 from walker_rl.networks import make_actor
 from walker_rl.run_log import SOLVED_RETURN, SOLVED_WINDOW, write_json_atomic
-
-MAX_STEPS = 1600  # BipedalWalker-v3's time limit
 
 
 @dataclass(frozen=True)
@@ -79,11 +77,13 @@ def run_episodes(
     seeds: Sequence[int],
     record: int = 0,
     keep_playing: Callable[[list[EpisodeResult]], bool] | None = None,
+    max_steps: int = EPISODE_TIME_LIMIT,
 ) -> tuple[list[EpisodeResult], list[list[np.ndarray]]]:
     """One episode per seed, acting without noise; RGB frames of the first ``record`` ones.
 
-    Episode ``i`` is the episode ``make_env`` plays after ``reset(seed=seeds[i])``. With
-    ``keep_playing``, no further episode is played once it returns False for the results so far.
+    Episode ``i`` is the episode ``make_env`` plays after ``reset(seed=seeds[i])``, ended
+    after ``max_steps`` steps at most. With ``keep_playing``, no further episode is played
+    once it returns False for the results so far.
     The actor's network steps the gymnasium env directly: no TensorDict per step, about
     8x the steps per second of TorchRL's ``env.rollout`` here, and the same episodes.
     """
@@ -107,7 +107,7 @@ def run_episodes(
             if recording:
                 # not TorchRL's VideoRecorder: it needs a TorchRL env and torchcodec for mp4
                 frames.append(env.render())
-            if terminated or truncated or length >= MAX_STEPS:
+            if terminated or truncated or length >= max_steps:
                 break
         results.append(
             EpisodeResult(
@@ -186,12 +186,13 @@ def evaluate(config: EvalConfig, output_dir: str | Path) -> dict[str, Any]:
     terrain = config.env or state["config"]["env"]["terrain"]
     seeds = [config.seed + i for i in range(config.episodes)]
     record = min(config.video_episodes, config.episodes) if config.video else 0
-    results, videos = run_episodes(actor, terrain, seeds, record=record)
+    results, videos = run_episodes(actor, terrain, seeds, record=record, max_steps=config.max_steps)
     summary = {
         "checkpoint": str(checkpoint),
         "trained_on": state["config"]["env"]["terrain"],
         "terrain": terrain,
         "seeds": [seeds[0], seeds[-1]],
+        "max_steps": config.max_steps,
         **summarize(results),
     }
     summary["videos"] = [
