@@ -83,18 +83,48 @@ SAMPLER_FIGURES = {name for name in FIGURES if name.startswith("sampler_")}
 SAMPLER_RATIOS = {name for name in RATIOS if name.endswith("_time")} | {"buffer_memory_vs_raw"}
 
 
-def test_quick_bench_writes_every_figure(tmp_path):
+SHORT_RUN_FIGURES = {name for name in FIGURES if name.startswith("short_run_")}
+SHORT_RUN_RATIOS = {name for name in RATIOS if name.startswith("short_run_")}
+# every section but these two, which the tests below run on their own: the samplers by
+# --only, the short runs' whole train.py processes by the inductor cache test (their
+# aggregation by a test of its own)
+IN_PROCESS_SECTIONS = ["env", "updates", "end_to_end", "arithmetic"]
+
+
+def quick_bench(tmp_path, *sections: str) -> tuple[subprocess.CompletedProcess, dict]:
     out = tmp_path / "bench.json"
     done = subprocess.run(
-        [sys.executable, "-m", "walker_rl.bench", "--quick", "--out", str(out)],
+        [sys.executable, "-m", "walker_rl.bench", "--quick", "--only", *sections]
+        + ["--out", str(out)],
         capture_output=True,
         text=True,
         timeout=900,
     )
     assert done.returncode == 0, done.stderr[-2000:]
-    result = json.loads(out.read_text())
-    assert set(result["figures"]) == FIGURES
-    assert set(result["ratios"]) == RATIOS
+    return done, json.loads(out.read_text())
+
+
+def test_quick_bench_writes_every_figure_of_its_sections(tmp_path):
+    done, result = quick_bench(tmp_path, *IN_PROCESS_SECTIONS)
+    assert result["sections"] == IN_PROCESS_SECTIONS
+    assert set(result["figures"]) == FIGURES - SAMPLER_FIGURES - SHORT_RUN_FIGURES
+    assert set(result["ratios"]) == RATIOS - SAMPLER_RATIOS - SHORT_RUN_RATIOS
+    for name, value in {**result["figures"], **result["ratios"]}.items():
+        assert isinstance(value, float | int) and math.isfinite(value) and value > 0, name
+    assert result["machine"]["threads"] == 1
+    assert "update_per_s_b100_uniform" in done.stdout
+    # labelled as a smoke test, first and last, and in the JSON
+    lines = done.stdout.strip().splitlines()
+    assert lines[0] == SMOKE_TEST and SMOKE_TEST in lines[-2]
+    assert result["smoke_test"] is True and result["note"] == SMOKE_TEST
+
+
+def test_only_samplers_runs_that_section_alone(tmp_path):
+    done, result = quick_bench(tmp_path, "samplers")
+    assert result["sections"] == ["samplers"]
+    assert set(result["figures"]) == SAMPLER_FIGURES
+    assert set(result["ratios"]) == SAMPLER_RATIOS
+    assert "env and collection" not in done.stdout
     for name, value in {**result["figures"], **result["ratios"]}.items():
         assert isinstance(value, float | int) and math.isfinite(value) and value > 0, name
     assert result["figures"]["sampler_items"] == 200_000
@@ -102,39 +132,41 @@ def test_quick_bench_writes_every_figure(tmp_path):
     # int64 index if it keeps one
     bytes_per_item = result["figures"]["sampler_buffer_raw_mb"] * 1e6 / 200_000
     assert 53 * 4 + 2 <= bytes_per_item <= 53 * 4 + 2 + 8
-    assert result["machine"]["threads"] == 1
-    assert "update_per_s_b100_uniform" in done.stdout
     for name in ("lap", "fade_lap"):
         assert 0 < result["figures"][f"sampler_{name}_acceptance"] <= 1
-    # labelled as a smoke test, first and last, and in the JSON
-    lines = done.stdout.strip().splitlines()
-    assert lines[0] == SMOKE_TEST and SMOKE_TEST in lines[-2]
-    assert result["smoke_test"] is True and result["note"] == SMOKE_TEST
-    assert result["sections"] == [
-        "env",
-        "updates",
-        "end_to_end",
-        "short_run",
-        "arithmetic",
-        "samplers",
-    ]
 
 
-def test_only_samplers_runs_that_section_alone(tmp_path):
-    out = tmp_path / "bench.json"
-    done = subprocess.run(
-        [sys.executable, "-m", "walker_rl.bench", "--quick", "--only", "samplers"]
-        + ["--out", str(out)],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert done.returncode == 0, done.stderr[-2000:]
-    result = json.loads(out.read_text())
-    assert result["sections"] == ["samplers"]
-    assert set(result["figures"]) == SAMPLER_FIGURES
-    assert set(result["ratios"]) == SAMPLER_RATIOS
-    assert "env and collection" not in done.stdout
+def test_short_runs_alternate_the_kinds_and_give_each_round_a_fresh_cache(monkeypatch):
+    """What ``--only short_run`` records, with each whole train.py process replaced by a
+    fixed duration (the processes themselves: the inductor cache test below)."""
+    caches: list[str | None] = []
+    durations = {"eager": 10.0, "compiled_cold": 12.5, "compiled_warm": 8.0}
+
+    def seconds(s, cache_dir):
+        kind = (
+            "eager"
+            if cache_dir is None
+            else "compiled_warm"
+            if cache_dir in caches
+            else "compiled_cold"
+        )
+        caches.append(cache_dir)
+        return durations[kind] + len(caches) / 100  # later rounds slower: medians differ
+
+    monkeypatch.setattr(end_to_end, "short_run_seconds", seconds)
+    from walker_rl.bench.__main__ import run_all
+
+    result = run_all(BenchSettings(e2e_repeats=3), log=lambda line: None, sections=("short_run",))
+    assert caches[0::3] == [None] * 3  # eager first in each round
+    assert caches[1::3] == caches[2::3]  # the warm run uses the cache its cold run filled
+    assert len(set(caches[1::3])) == 3  # and each round starts from an empty one
+    assert result["figures"] == {
+        "short_run_seconds_eager": 10.04,  # the middle of 10.01, 10.04, 10.07
+        "short_run_seconds_compiled_cold": 12.55,
+        "short_run_seconds_compiled_warm": 8.06,
+    }
+    assert set(result["ratios"]) == SHORT_RUN_RATIOS
+    assert result["ratios"]["short_run_compiled_cold_vs_eager"] == pytest.approx(10.04 / 12.55)
 
 
 def test_help_and_the_ratios_of_sections_not_run():
