@@ -385,7 +385,7 @@ class EvalConfig:
     seed: int = 1000  # episode i runs with seed + i
     # steps after which an episode ends, 1..1600 (BipedalWalker-v3's own time limit);
     # fewer make quick looks and short videos, and scores that are not the env's returns
-    max_steps: int = 1600
+    max_steps: int = EPISODE_TIME_LIMIT
     env: str | None = None  # normal | hardcore; None: the terrain the agent was trained on
     video: bool = False  # record the first video_episodes episodes
     video_episodes: int = 1  # with video: how many of the first episodes to record
