@@ -1,13 +1,15 @@
 """How much of each TD3 update is matrix products, and what that leaves as a ceiling.
 
-    python scripts/update_profile.py [--threads 1] [--updates 200] [--no-sb3]
+    python scripts/update_profile.py [--threads 1] [--updates 200] [--no-sb3] [--whole-step]
     python scripts/update_profile.py --quick   # smoke test: every part runs, in seconds
 
 Runs ``torch.profiler`` over the plain-PyTorch update, the pipeline's eager update and its
 compiled (inductor) update, at the benchmark's sizes (400-300, batch 100, uniform sampling
 from 20,000 of 100,000 slots), and splits each update's operator self time into matrix
-products (``mm``, ``addmm``, ``bmm``), the fused Adam kernel, dynamo's guard check, and
-everything else (Python, TensorDict, autograd, element-wise and inductor kernels). The
+products (``mm``, ``addmm``, ``bmm``), the fused Adam kernel, dynamo's guard check, the
+inductor kernels (each compiled graph's own time beside the products it calls), replay
+sampling's gathers and draws (``index``, ``randint``, ``random_``), and everything else
+(Python, TensorDict, autograd, eager element-wise kernels). The
 profiler slows the small operators; the matrix products, a few large kernels, hardly, so
 their time is taken from the profile and each update's total from the same update timed
 without it ("everything else" is that total less the profiled parts; the profiled total is
@@ -18,6 +20,10 @@ three's), and whose collection were the raw env step alone, against Stable-Basel
 TD3 with the same settings, timed in the same command; and each update with the raw env
 step, a loop whose collection cost nothing more than the env.
 
+``--whole-step`` adds the two one-graph-per-step updates of ``scripts/whole_step_update.py``
+(through TorchRL's losses and replay buffer; the same maths on plain tensors), to compare
+what each part costs in the same arithmetic compiled through TorchRL or around plain tensors.
+
 ``--quick`` profiles a few updates, compiles with aot_eager in place of inductor (whose first
 compile takes minutes on two cores) and runs Stable-Baselines3 for 200 frames: a smoke test
 of every part, not a measurement.
@@ -26,9 +32,12 @@ of every part, not a measurement.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from collections import defaultdict
 from collections.abc import Callable
+from functools import partial
+from pathlib import Path
 
 import torch
 from torch.profiler import ProfilerActivity, profile
@@ -46,7 +55,30 @@ from walker_rl.bench.measure import (
 from walker_rl.bench.variants import no_recompiles
 
 MATRIX_PRODUCTS = {"aten::mm", "aten::addmm", "aten::bmm", "aten::baddbmm"}
+SAMPLING = {"aten::index", "aten::randint", "aten::random_"}
 PARTS = {"aten::_fused_adam_": "fused Adam kernel", "TorchDynamo Cache Lookup": "guard check"}
+COMPILED_GRAPH = "## Call CompiledFxGraph"  # the profiler's name of a compiled graph's call
+ROWS = [
+    "matrix products",
+    "fused Adam kernel",
+    "guard check",
+    "inductor kernels",
+    "sampling",
+    "everything else",
+    "total",
+    "total, profiled",
+]
+
+
+def part_of(event_name: str) -> str | None:
+    """The row of ``ROWS`` an operator's self time counts in, or None (everything else)."""
+    if event_name in MATRIX_PRODUCTS:
+        return "matrix products"
+    if event_name in SAMPLING:
+        return "sampling"
+    if event_name.startswith(COMPILED_GRAPH):
+        return "inductor kernels"
+    return PARTS.get(event_name)
 
 
 def split(update: Callable[[], object], updates: int, repeats: int = 3) -> dict[str, float]:
@@ -63,11 +95,36 @@ def split(update: Callable[[], object], updates: int, repeats: int = 3) -> dict[
         profiled_ms = (time.perf_counter() - start) * 1e3 / updates
     parts: dict[str, float] = defaultdict(float)
     for event in profiler.key_averages():
-        name = "matrix products" if event.key in MATRIX_PRODUCTS else PARTS.get(event.key)
+        name = part_of(event.key)
         if name is not None:
             parts[name] += event.self_cpu_time_total / 1e3 / updates
     parts["everything else"] = total_ms - sum(parts.values())
     return {"total": total_ms, **parts, "total, profiled": profiled_ms}
+
+
+def whole_step_splits(
+    settings: BenchSettings, updates: int, repeats: int, backend: str, quick: bool
+) -> dict[str, dict[str, float]]:
+    """``split`` of ``scripts/whole_step_update.py``'s two whole-step updates, each checked
+    against its eager update first (the script's checks)."""
+    sys.path.insert(0, str(Path(__file__).parent))
+    import whole_step_update as whole
+
+    step_backend = whole.QUICK_BACKEND if quick else whole.BACKEND
+    whole.check_plain_update(step_backend)
+    through_torchrl = pipeline_update(
+        settings,
+        settings.batch_size,
+        compile_backend=backend,  # for the loss's settings; its compiled losses never run
+        prepare=whole.use_whole_steps(step_backend),
+    )
+    plain = plain_update(
+        settings, settings.batch_size, partial(whole.WholeStepPlainUpdate, backend=step_backend)
+    )
+    return {
+        "one graph per step, through TorchRL": split(through_torchrl, updates, repeats),
+        "one graph per step, plain tensors": split(plain, updates, repeats),
+    }
 
 
 def main() -> None:
@@ -77,6 +134,11 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--updates", type=int, default=200, help="updates per timed run")
     parser.add_argument("--no-sb3", action="store_true", help="skip the Stable-Baselines3 run")
+    parser.add_argument(
+        "--whole-step",
+        action="store_true",
+        help="also profile scripts/whole_step_update.py's one-graph-per-step updates",
+    )
     parser.add_argument(
         "--quick", action="store_true", help="a smoke test at tiny sizes, not a measurement"
     )
@@ -96,11 +158,11 @@ def main() -> None:
             pipeline_update(settings, batch, compile_backend=backend), args.updates, repeats
         ),
     }
-    rows = ["matrix products", "fused Adam kernel", "guard check", "everything else", "total"]
-    rows.append("total, profiled")
+    if args.whole_step:
+        splits.update(whole_step_splits(settings, args.updates, repeats, backend, args.quick))
     print(f"| ms per update, batch 100, {args.threads} thread | " + " | ".join(splits) + " |")
     print("|---" * (len(splits) + 1) + "|")
-    for row in rows:
+    for row in ROWS:
         cells = []
         for parts in splits.values():
             value = parts.get(row, 0.0)

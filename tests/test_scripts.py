@@ -22,7 +22,8 @@ QUICK_ARGS = {
     "measure_buffer_dump.py": ["--quick", "--dir", "TMP"],
     "memory_table.py": ["RUN", "--every", "100"],
     "memory_vs_batch.py": ["--quick"],
-    "update_profile.py": ["--quick"],
+    "update_profile.py": ["--quick", "--whole-step"],
+    "whole_step_ops.py": [],
     "whole_step_update.py": ["--quick"],
 }
 # what each one's output must hold beyond a markdown table row or its summary line
@@ -32,7 +33,8 @@ EXPECTED = {
     "measure_buffer_dump.py": "items=10000 dump_s=",
     "memory_table.py": "| episode | frames | RSS MB | buffer MB | RSS - buffer MB | batch size |",
     "memory_vs_batch.py": "| 8 | 250 |",
-    "update_profile.py": "| matrix products |",
+    "update_profile.py": "| one graph per step, plain tensors |",
+    "whole_step_ops.py": "| **all operators** |",
     "whole_step_update.py": "| one graph per step, through TorchRL's losses |",
 }
 
