@@ -42,12 +42,7 @@ STEPS = ("critic step", "actor step")  # the order in which each variant's graph
 
 def counting_backend(graphs: list[Counter]) -> Callable:
     """A ``torch.compile`` backend that appends each graph's ATen operator counts to
-    ``graphs`` (forward and backward alike) and runs the graph as traced.
-
-    The first critic step through TorchRL's losses adds an entry to a registry of
-    tensordict's that dynamo guards on (``tensordict._pytree._CONSTRUCTORS``), so the
-    second recompiles it to the same graph; that graph is counted once.
-    """
+    ``graphs`` (forward and backward alike) and runs the graph as traced."""
 
     def count(graph_module: torch.fx.GraphModule, example_inputs: list) -> Callable:
         counts = Counter(
@@ -55,8 +50,7 @@ def counting_backend(graphs: list[Counter]) -> Callable:
             for node in graph_module.graph.nodes
             if node.op == "call_function" and str(node.target).startswith("aten.")
         )
-        if not graphs or graphs[-1] != counts:  # a recompile to the same graph counts once
-            graphs.append(counts)
+        graphs.append(counts)
         return make_boxed_func(graph_module.forward)
 
     return aot_autograd(fw_compiler=count, bw_compiler=count, decompositions=select_decomp_table())

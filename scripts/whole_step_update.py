@@ -46,6 +46,7 @@ from tensordict import TensorDictBase
 from torch import Tensor, nn
 from torch.func import functional_call, grad_and_value
 from torch.optim.adam import adam
+from torch.utils._pytree import tree_flatten, tree_unflatten
 from torchrl.data import TensorDictReplayBuffer
 
 from walker_rl.agent import TD3Agent
@@ -137,6 +138,12 @@ class WholeStepAgentUpdate:
         self.agent = agent
         for optimizer in agent.optimizers:
             graph_ready(optimizer)
+        # grad_and_value rebuilds the parameter TensorDicts through pytree, and the first
+        # rebuild of a class adds it to a registry of tensordict's that dynamo guards on
+        # (``tensordict._pytree._CONSTRUCTORS``): one eager round trip of each first, or the
+        # second critic step recompiles and every later one checks the stale graph's guards
+        for params in (agent.loss.qvalue_network_params, agent.loss.actor_network_params):
+            tree_unflatten(*tree_flatten(params.data))
         self.critic_step = compiled_step(self._critic_step, backend)
         self.actor_step = compiled_step(self._actor_step, backend)
 
