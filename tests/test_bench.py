@@ -34,6 +34,7 @@ FIGURES = {
     "train_loop_fps_compiled",
     "default_loop_fps",
     "sb3_fps_default_updates_per_frame",
+    "default_fork_loop_fps",
     "short_run_seconds_eager",
     "short_run_seconds_compiled_cold",
     "short_run_seconds_compiled_warm",
@@ -66,6 +67,7 @@ RATIOS = {
     "train_loop_vs_sb3",
     "train_loop_compiled_vs_sb3",
     "default_loop_vs_sb3_same_updates_per_frame",
+    "default_fork_loop_vs_default_loop",
     "short_run_compiled_cold_vs_eager",
     "short_run_compiled_warm_vs_eager",
     "update_gflops_vs_matmul_peak",
@@ -321,6 +323,22 @@ def test_the_default_loop_figure_runs_what_python_train_py_runs(monkeypatch):
     assert config.schedule == default.schedule and config.checkpoint == default.checkpoint
     assert config.replay.sampler == "lap" and config.compile
     assert config.agent.updates_per_frame == end_to_end.default_updates_per_frame() == 4
+
+
+def test_the_fork_loop_figure_runs_python_train_py_agent_fork(monkeypatch):
+    """The FORK figure is the default's recipe with FORK's losses, nothing else changed."""
+    from walker_rl.compose import compose_train_config
+
+    ran = []
+    monkeypatch.setattr(end_to_end, "_steady_frames_per_second", lambda config: ran.append(config))
+    settings = measure.BenchSettings(e2e_frames=700)
+    end_to_end.default_loop_frames_per_second(settings)
+    end_to_end.default_loop_frames_per_second(settings, "fork")
+    td3, fork = ran
+    assert (td3.agent.kind, fork.agent.kind) == ("td3", "fork")
+    assert fork.agent == compose_train_config(["agent=fork"]).agent
+    assert fork.replay == td3.replay and fork.schedule == td3.schedule
+    assert fork.compile == td3.compile and fork.total_frames == td3.total_frames == 700
 
 
 def test_a_second_compiled_run_reuses_the_first_runs_inductor_cache(tmp_path):

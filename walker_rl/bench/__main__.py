@@ -133,6 +133,8 @@ def _end_to_end(s: BenchSettings, record, log) -> None:
         "sb3_fps_default_updates_per_frame": lambda: end_to_end.sb3_frames_per_second(
             s, end_to_end.default_updates_per_frame()
         ),
+        # python train.py agent=fork: what TD3-FORK costs per frame on the same recipe
+        "default_fork_loop_fps": lambda: end_to_end.default_loop_frames_per_second(s, "fork"),
     }
     runs: dict[str, list[float | None]] = {name: [] for name in loops}
     for _ in range(s.e2e_repeats):  # in turn, so that a slow spell hits them all
@@ -177,6 +179,7 @@ def _ratios(f: dict[str, float | None]) -> dict[str, float | None | str]:
         "default_loop_vs_sb3_same_updates_per_frame": _ratio(
             f, "default_loop_fps", "sb3_fps_default_updates_per_frame"
         ),
+        "default_fork_loop_vs_default_loop": _ratio(f, "default_fork_loop_fps", "default_loop_fps"),
         "update_gflops_vs_matmul_peak": update_gflops,
         # speed of a short compiled run against eager: eager's seconds / compiled's
         **{

@@ -66,12 +66,14 @@ def default_updates_per_frame() -> int:
     return int(compose_train_config().agent.updates_per_frame)
 
 
-def default_loop_frames_per_second(s: BenchSettings) -> float:
+def default_loop_frames_per_second(s: BenchSettings, agent: str = "td3") -> float:
     """``python train.py``'s own recipe end to end (conf/'s defaults: LAP replay, LayerNorm
     critics, ``default_updates_per_frame()`` updates per frame, compiled losses, checkpoint
     scoring), at the benchmark's sizes, timed as ``train_loop_frames_per_second`` times its
-    loop."""
-    return _steady_frames_per_second(compose_train_config(default_recipe_overrides(s)))
+    loop; ``agent="fork"`` runs ``python train.py agent=fork``, the same recipe with
+    TD3-FORK's losses."""
+    overrides = [*default_recipe_overrides(s), f"agent={agent}"]
+    return _steady_frames_per_second(compose_train_config(overrides))
 
 
 def default_recipe_overrides(s: BenchSettings) -> list[str]:
