@@ -341,6 +341,27 @@ def test_the_fork_loop_figure_runs_python_train_py_agent_fork(monkeypatch):
     assert fork.compile == td3.compile and fork.total_frames == td3.total_frames == 700
 
 
+def test_loops_limits_the_end_to_end_section_and_keeps_its_ratio(monkeypatch):
+    """--loops default_loop_fps default_fork_loop_fps times those two in turn and nothing else."""
+    from walker_rl.bench.__main__ import END_TO_END_LOOPS, run_all
+
+    ran = []
+
+    def default_loop(settings, agent="td3"):
+        ran.append(agent)
+        return {"td3": 20.0, "fork": 8.0}[agent]
+
+    monkeypatch.setattr(end_to_end, "default_loop_frames_per_second", default_loop)
+    loops = ("default_loop_fps", "default_fork_loop_fps")
+    assert set(loops) < set(END_TO_END_LOOPS)
+    result = run_all(
+        BenchSettings(e2e_repeats=2), log=lambda line: None, sections=("end_to_end",), loops=loops
+    )
+    assert ran == ["td3", "fork", "td3", "fork"]
+    assert result["figures"] == {"default_loop_fps": 20.0, "default_fork_loop_fps": 8.0}
+    assert result["ratios"] == {"default_fork_loop_vs_default_loop": 0.4}
+
+
 def test_a_second_compiled_run_reuses_the_first_runs_inductor_cache(tmp_path):
     """The short-run figures rest on inductor's on-disk cache: a first compiled run fills it,
     and a second one finds every graph there (a custom graph pass without a cache key would

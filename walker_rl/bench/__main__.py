@@ -5,6 +5,7 @@ python -m walker_rl.bench --quick         # a smoke test of every figure (CI), n
 python -m walker_rl.bench --only samplers  # one section (env, updates, end_to_end, short_run,
                                            # arithmetic, samplers), under a minute for samplers
 python -m walker_rl.bench --out my.json --threads 2
+python -m walker_rl.bench --only end_to_end --loops default_loop_fps default_fork_loop_fps
 python -m walker_rl.bench --device cuda   # networks, updates and batches on the GPU, SB3's too
 """
 
@@ -53,9 +54,13 @@ SECTIONS = ("env", "updates", "end_to_end", "short_run", "arithmetic", "samplers
 
 
 def run_all(
-    s: BenchSettings, log: Callable[[str], None] = print, sections: tuple[str, ...] = SECTIONS
+    s: BenchSettings,
+    log: Callable[[str], None] = print,
+    sections: tuple[str, ...] = SECTIONS,
+    loops: tuple[str, ...] | None = None,
 ) -> dict:
-    """The benchmark's figures of ``sections`` (all by default), as one JSON-ready dict."""
+    """The benchmark's figures of ``sections`` (all by default), as one JSON-ready dict;
+    ``loops`` limits the end-to-end section to those of ``END_TO_END_LOOPS``."""
     figures: dict[str, float | None] = {}
 
     def record(name: str, value: float | None) -> None:
@@ -70,7 +75,7 @@ def run_all(
     if "updates" in sections:
         _updates(s, record, log)
     if "end_to_end" in sections:
-        _end_to_end(s, record, log)
+        _end_to_end(s, record, log, loops or END_TO_END_LOOPS)
     if "short_run" in sections:
         log(f"a whole python train.py process of {s.e2e_frames:,} frames (seconds, in turn)")
         for kind, seconds in end_to_end.short_runs(s).items():
@@ -117,9 +122,9 @@ def _updates(s: BenchSettings, record, log) -> None:
     )
 
 
-def _end_to_end(s: BenchSettings, record, log) -> None:
-    log("end to end (in turn)")
-    loops = {
+def end_to_end_loops(s: BenchSettings) -> dict[str, Callable[[], float | None]]:
+    """The end-to-end section's loops by figure name, each a call that returns frames/s."""
+    return {
         "train_loop_fps": lambda: end_to_end.train_loop_frames_per_second(s),
         "sb3_fps": lambda: end_to_end.sb3_frames_per_second(s),
         "train_loop_fps_batch10": lambda: end_to_end.train_loop_frames_per_second(
@@ -136,6 +141,14 @@ def _end_to_end(s: BenchSettings, record, log) -> None:
         # python train.py agent=fork: what TD3-FORK costs per frame on the same recipe
         "default_fork_loop_fps": lambda: end_to_end.default_loop_frames_per_second(s, "fork"),
     }
+
+
+END_TO_END_LOOPS = tuple(end_to_end_loops(BenchSettings()))
+
+
+def _end_to_end(s: BenchSettings, record, log, only: tuple[str, ...] = END_TO_END_LOOPS) -> None:
+    log("end to end (in turn)")
+    loops = {name: run for name, run in end_to_end_loops(s).items() if name in only}
     runs: dict[str, list[float | None]] = {name: [] for name in loops}
     for _ in range(s.e2e_repeats):  # in turn, so that a slow spell hits them all
         for name, run in loops.items():
@@ -282,6 +295,14 @@ def main(argv: list[str] | None = None) -> int:
         help=f"run only these sections, of {', '.join(SECTIONS)} (default: all)",
     )
     parser.add_argument(
+        "--loops",
+        nargs="+",
+        choices=END_TO_END_LOOPS,
+        metavar="LOOP",
+        help="with the end_to_end section: time only these loops, in turn, of "
+        f"{', '.join(END_TO_END_LOOPS)} (default: all)",
+    )
+    parser.add_argument(
         "--out", default="bench.json", help="where to write the JSON (default bench.json)"
     )
     parser.add_argument(
@@ -313,7 +334,8 @@ def main(argv: list[str] | None = None) -> int:
         "machine": machine(settings.device),
         "settings": asdict(settings),
         "sections": list(sections),
-        **run_all(settings, sections=sections),
+        "loops": list(args.loops or END_TO_END_LOOPS),
+        **run_all(settings, sections=sections, loops=tuple(args.loops or END_TO_END_LOOPS)),
     }
     result["seconds"] = time.perf_counter() - start
     if args.quick:
