@@ -214,6 +214,21 @@ def test_bench_rejects_bad_threads():
     assert "--threads=0: must be at least 1" in done.stderr
 
 
+def test_bench_rejects_loops_without_their_section(capsys):
+    """--loops with an --only that leaves out end_to_end would time nothing: a one-line error."""
+    from walker_rl.bench.__main__ import main
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--only", "samplers", "--loops", "default_loop_fps"])
+    assert exit_info.value.code == 2
+    assert (
+        capsys.readouterr()
+        .err.strip()
+        .splitlines()[-1]
+        .endswith("error: --loops: times end-to-end loops, but --only leaves out end_to_end")
+    )
+
+
 BAD_DEVICES = ["tpu", "cuda:x"] + ([] if torch.cuda.is_available() else ["cuda"])
 
 

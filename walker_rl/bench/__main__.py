@@ -146,7 +146,7 @@ def end_to_end_loops(s: BenchSettings) -> dict[str, Callable[[], float | None]]:
 END_TO_END_LOOPS = tuple(end_to_end_loops(BenchSettings()))
 
 
-def _end_to_end(s: BenchSettings, record, log, only: tuple[str, ...] = END_TO_END_LOOPS) -> None:
+def _end_to_end(s: BenchSettings, record, log, only: tuple[str, ...]) -> None:
     log("end to end (in turn)")
     loops = {name: run for name, run in end_to_end_loops(s).items() if name in only}
     runs: dict[str, list[float | None]] = {name: [] for name in loops}
@@ -325,6 +325,9 @@ def main(argv: list[str] | None = None) -> int:
     warnings.filterwarnings("ignore")
     settings = replace(QUICK if args.quick else BenchSettings(), device=resolve_device(args.device))
     sections = tuple(name for name in SECTIONS if name in (args.only or SECTIONS))
+    if args.loops and "end_to_end" not in sections:
+        parser.error("--loops: times end-to-end loops, but --only leaves out end_to_end")
+    loops = tuple(args.loops or END_TO_END_LOOPS)
     if args.quick:
         print(SMOKE_TEST)
     start = time.perf_counter()
@@ -334,8 +337,8 @@ def main(argv: list[str] | None = None) -> int:
         "machine": machine(settings.device),
         "settings": asdict(settings),
         "sections": list(sections),
-        "loops": list(args.loops or END_TO_END_LOOPS),
-        **run_all(settings, sections=sections, loops=tuple(args.loops or END_TO_END_LOOPS)),
+        "loops": list(loops),
+        **run_all(settings, sections=sections, loops=loops),
     }
     result["seconds"] = time.perf_counter() - start
     if args.quick:
