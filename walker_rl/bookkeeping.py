@@ -2,10 +2,11 @@
 
 ``train`` hands every finished episode to ``Bookkeeping.episode_ended``, which does these
 jobs in this order, one method each: the ``episodes.csv`` row and its live metrics, the
-schedule hook (trigger, schedules -> knobs), ``best.pt``'s choice, the first-300 record, the
-actor's Xavier re-initialisation while ``random_init_episodes`` last (after ``best.pt``'s
-choice, so ``best.pt`` never holds a freshly drawn actor), ``last.pt``, ``summary.json`` and
-the progress bar. ``run_ended`` makes the final save, however the loop ended.
+schedule hook (trigger, schedules -> knobs), ``best.pt``'s choice (with
+``schedule.walking_sigma_a``, also the noise cap once the actor walks), the first-300
+record, the actor's Xavier re-initialisation while ``random_init_episodes`` last (after
+``best.pt``'s choice, so ``best.pt`` never holds a freshly drawn actor), ``last.pt``,
+``summary.json`` and the progress bar. ``run_ended`` makes the final save, however the loop ended.
 """
 
 from __future__ import annotations
@@ -233,9 +234,23 @@ class Bookkeeping:
                 kept = self.selector.keep(self.agent.actor, n, episode_frames, avg10)
             if kept:
                 summary.best_score, summary.best_episode = self.selector.best_score, n
+                self.cap_noise_once_walking(n)
                 save_checkpoint(
                     self.checkpoints / "best.pt", self.checkpoint_state(frames, update_credit)
                 )
+
+    def cap_noise_once_walking(self, n: int) -> None:
+        """With ``schedule.walking_sigma_a``: once a kept actor returned ``walking_return`` or
+        more in every episode of its round (its score is the round's worst return), the
+        exploration noise is capped from the next episode on."""
+        walking_sigma_a = self.cfg.schedule.walking_sigma_a
+        score = self.selector.best_score
+        if walking_sigma_a is None or self.summary.walking_episode is not None or score is None:
+            return
+        if score >= self.cfg.schedule.walking_return:
+            current = read_knobs(self.agent, self.clip)["sigma_a"]
+            self.schedule.cap("sigma_a", walking_sigma_a, current)
+            self.summary.walking_episode = n
 
     def note_solved(self, n: int, episode_frames: int, avg10: float, wall_time: float) -> None:
         """The first episode whose 10-episode average reaches 300, and when."""

@@ -231,9 +231,18 @@ class ScheduleConfig:
     min_reward: ParamSchedule = field(default_factory=ParamSchedule)
     batch_size: ParamSchedule = field(default_factory=ParamSchedule)
     updates_per_frame: ParamSchedule = field(default_factory=ParamSchedule)
+    # Exploration once the actor walks: after best.pt's actor has played a whole scoring round
+    # (checkpoint.best_eval_episodes noise-free episodes) returning walking_return or more in
+    # each, sigma_a stays at or below walking_sigma_a for the rest of the run, whatever its
+    # schedule says. None: off. Needs checkpoint.best_eval_episodes > 0.
+    walking_sigma_a: float | None = None
+    walking_return: float = 300.0  # see walking_sigma_a
 
     def __post_init__(self) -> None:
         _finite("schedule.stall_reward", self.stall_reward)
+        if self.walking_sigma_a is not None:
+            _at_least("schedule.walking_sigma_a", self.walking_sigma_a, 0.0)
+        _finite("schedule.walking_return", self.walking_return)
         _at_least("schedule.horizon", self.horizon, 1)
         for name in SCHEDULED_PARAMS:
             param: ParamSchedule = getattr(self, name)
@@ -373,6 +382,12 @@ class TrainConfig:
             end = getattr(self.schedule, name).end
             if end is not None:
                 check(f"schedule.{name}.end", end)
+        if self.schedule.walking_sigma_a is not None and self.checkpoint.best_eval_episodes < 1:
+            raise ConfigError(
+                f"schedule.walking_sigma_a={_show(self.schedule.walking_sigma_a)}: needs "
+                "checkpoint.best_eval_episodes >= 1 (the scoring rounds that show the actor "
+                "walks); set schedule.walking_sigma_a=null to turn it off"
+            )
 
 
 VIDEO_FORMATS = ("mp4", "gif")

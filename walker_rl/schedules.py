@@ -142,6 +142,10 @@ class ScheduleHook:
         {'tau': 0.25}
         >>> round(hook.on_episode_end(episode=3, clipped_return=0.0)["tau"], 3)
         0.15
+        >>> hook.cap("tau", 0.1, current=0.15)  # e.g. once the actor is shown to walk
+        0.1
+        >>> hook.on_episode_end(episode=4, clipped_return=0.0)
+        {'tau': 0.1}
     """
 
     def __init__(
@@ -156,10 +160,15 @@ class ScheduleHook:
         self.schedules = dict(schedules)
         self.knobs = dict(knobs)
         self.trigger = trigger
+        self.ceilings: dict[str, float] = {}  # set by cap(); each parameter stays at or below
 
     def values(self, episode: int) -> dict[str, float]:
         t = self.trigger.t(episode)
-        return {name: schedule(t) for name, schedule in self.schedules.items()}
+        values = {name: schedule(t) for name, schedule in self.schedules.items()}
+        for name, ceiling in self.ceilings.items():
+            if name in values:
+                values[name] = min(values[name], ceiling)
+        return values
 
     def apply(self, episode: int) -> dict[str, float]:
         values = self.values(episode)
@@ -172,11 +181,22 @@ class ScheduleHook:
         self.trigger.observe(episode, clipped_return)
         return self.apply(episode)
 
+    def cap(self, name: str, ceiling: float, current: float) -> float:
+        """From now on ``name`` stays at or below ``ceiling``, its schedule or not; its knob
+        is set at once from ``current`` (the live value). Returns the value set."""
+        if name not in self.knobs:
+            raise ValueError(f"no knob for parameter {name!r}; have {sorted(self.knobs)}")
+        self.ceilings[name] = min(ceiling, self.ceilings.get(name, ceiling))
+        value = min(current, self.ceilings[name])
+        self.knobs[name](value)
+        return value
+
     def state_dict(self) -> dict[str, Any]:
-        return {"fired_at": self.trigger.fired_at}
+        return {"fired_at": self.trigger.fired_at, "ceilings": dict(self.ceilings)}
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         self.trigger.fired_at = state["fired_at"]
+        self.ceilings = dict(state.get("ceilings", {}))  # none in older checkpoints
 
 
 def build_schedule_hook(
