@@ -114,7 +114,15 @@ def test_the_runs_behind_the_readme_ran_the_default(folder, seed):
     run_config = ROOT / "results" / folder / f"seed{seed}" / "config.yaml"
     recorded = OmegaConf.to_container(OmegaConf.load(run_config), resolve=True)
     overrides = [key.format(seed=seed) for key in PROTOCOL_KEYS]
-    assert recorded == dataclasses.asdict(compose_train_config(overrides))
+    composed = dataclasses.asdict(compose_train_config(overrides))
+    for (group, key), off in ADDED_SINCE.items():
+        if key not in recorded[group]:  # a run older than the key ran with it off
+            assert composed[group].pop(key) == off, f"{group}.{key}"
+    assert recorded == composed
+
+
+# keys added after those runs, with the values that leave training as the runs had it
+ADDED_SINCE = {("schedule", "walking_sigma_a"): None, ("schedule", "walking_return"): 300.0}
 
 
 def test_baseline_is_the_papers_initial_hyperparameters():
@@ -187,6 +195,10 @@ BAD_VALUES = [
     ("device=tpu", "device=tpu"),
     ("replay.capacity=500 agent.learning_starts=1000", "agent.learning_starts=1000"),
     ("+agent.lrr=1", "agent.lrr"),
+    (
+        "schedule.walking_sigma_a=0.05 checkpoint.best_eval_episodes=0",
+        "schedule.walking_sigma_a=0.05",
+    ),
 ]
 
 
@@ -297,6 +309,8 @@ TRAIN_OUT_OF_RANGE = {
     "schedule.min_reward.end": ["3"],
     "schedule.batch_size.end": ["0", "2000000", "100.5"],
     "schedule.updates_per_frame.end": ["0"],
+    "schedule.walking_sigma_a": ["-0.1", "inf"],
+    "schedule.walking_return": ["nan"],
     "logger.backend": ["stdout"],
     "logger.update_every": ["0"],
     "wandb.mode": ["sometimes"],

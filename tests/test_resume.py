@@ -551,3 +551,31 @@ def test_resume_writes_through_no_link_planted_in_the_run_directory(tmp_path):
     assert (outside / "victim.txt").read_text() == "untouched\n"
     assert [r["episode"] for r in episodes(run)] == ["1", "2", "3"]
     assert not (run / "episodes.csv").is_symlink()
+
+
+@pytest.mark.parametrize("walking_return,capped", [(-1000.0, True), (1000.0, False)])
+def test_walking_sigma_a_caps_the_noise_after_a_walking_round_and_resume_keeps_it(
+    walking_return, capped, tmp_path
+):
+    """Any first round passes a walking_return of -1000 and none passes 1000: the cap holds
+    from the episode after the first kept round, through a resume, or never comes."""
+    options = [
+        "schedule.walking_sigma_a=0.02",
+        f"schedule.walking_return={walking_return}",
+        "checkpoint.best_eval_episodes=2",
+    ]
+    whole, split = whole_and_resumed(*SMALL, *options, tmp_path=tmp_path)
+    rows_a, rows_b = episodes(whole), episodes(split)
+    sigmas = [float(r["sigma_a"]) for r in rows_a]
+    assert sigmas == [float(r["sigma_a"]) for r in rows_b]
+    assert [r["return"] for r in rows_a] == [r["return"] for r in rows_b]
+    a = load_checkpoint(whole / "checkpoints" / "last.pt")
+    b = load_checkpoint(split / "checkpoints" / "last.pt")
+    assert a["schedule"] == b["schedule"] and a["knobs"] == b["knobs"]
+    walking_episode = json.loads((whole / "summary.json").read_text())["walking_episode"]
+    if capped:
+        assert walking_episode == 1 and a["schedule"]["ceilings"] == {"sigma_a": 0.02}
+        assert sigmas[0] > 0.02 and sigmas[1:] == pytest.approx([0.02] * 3)
+    else:
+        assert walking_episode is None and a["schedule"]["ceilings"] == {}
+        assert min(sigmas) > 0.02  # the linear schedule alone

@@ -160,3 +160,40 @@ def test_hook_state_survives_a_reload(live):
     fresh = build_schedule_hook(every_param_linear(), read_knobs(agent, clip), knobs)
     fresh.load_state_dict(pickle.loads(pickle.dumps(hook.state_dict())))
     assert fresh.trigger.fired_at == 3 and fresh.values(8) == hook.values(8)
+
+
+@pytest.mark.parametrize("scheduled", [True, False])
+def test_a_cap_holds_a_knob_below_its_ceiling_from_then_on(live, scheduled):
+    agent, clip = live
+    config = every_param_linear() if scheduled else ScheduleConfig(stall_reward=60.0)
+    hook = build_schedule_hook(config, read_knobs(agent, clip), make_knobs(agent, clip))
+    hook.on_episode_end(1, clipped_return=80.0)  # trigger: sigma_a 0.18 at t = 0
+    assert hook.cap("sigma_a", 0.07, current=read_knobs(agent, clip)["sigma_a"]) == 0.07
+    assert agent.exploration.sigma.item() == pytest.approx(0.07)
+    hook.on_episode_end(6, clipped_return=0.0)  # t = 5: the schedule alone says 0.115
+    assert agent.exploration.sigma.item() == pytest.approx(0.07)
+    if scheduled:
+        hook.on_episode_end(40, clipped_return=0.0)  # past the horizon: its end, 0.05
+        assert agent.exploration.sigma.item() == pytest.approx(0.05)
+        assert hook.values(40)["tau"] == pytest.approx(0.05)  # other parameters: untouched
+
+
+def test_a_cap_survives_a_reload_and_older_states_have_none(live):
+    agent, clip = live
+    knobs, starts = make_knobs(agent, clip), read_knobs(agent, clip)
+    hook = build_schedule_hook(every_param_linear(), starts, knobs)
+    hook.on_episode_end(3, clipped_return=100.0)
+    hook.cap("sigma_a", 0.07, current=0.18)
+    fresh = build_schedule_hook(every_param_linear(), starts, knobs)
+    fresh.load_state_dict(pickle.loads(pickle.dumps(hook.state_dict())))
+    assert fresh.values(5)["sigma_a"] == pytest.approx(0.07) == hook.values(5)["sigma_a"]
+    older = build_schedule_hook(every_param_linear(), starts, knobs)
+    older.load_state_dict({"fired_at": 3})
+    assert older.ceilings == {} and older.values(5)["sigma_a"] == pytest.approx(0.154)
+
+
+def test_a_cap_on_a_parameter_without_a_knob_is_refused(live):
+    agent, clip = live
+    hook = build_schedule_hook(ScheduleConfig(), read_knobs(agent, clip), make_knobs(agent, clip))
+    with pytest.raises(ValueError, match="'sigma'"):
+        hook.cap("sigma", 0.1, current=0.2)
