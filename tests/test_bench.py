@@ -68,6 +68,7 @@ RATIOS = {
     "train_loop_compiled_vs_sb3",
     "default_loop_vs_sb3_same_updates_per_frame",
     "default_fork_loop_vs_default_loop",
+    "collection_share_of_default_loop",
     "short_run_compiled_cold_vs_eager",
     "short_run_compiled_warm_vs_eager",
     "update_gflops_vs_matmul_peak",

@@ -384,7 +384,7 @@ class TrainConfig:
                 check(f"schedule.{name}.end", end)
         if self.schedule.walking_sigma_a is not None and self.checkpoint.best_eval_episodes < 1:
             raise ConfigError(
-                f"schedule.walking_sigma_a={_show(self.schedule.walking_sigma_a)}: needs "
+                f"schedule.walking_sigma_a={_show(self.schedule.walking_sigma_a)}: must come with "
                 "checkpoint.best_eval_episodes >= 1 (the scoring rounds that show the actor "
                 "walks); set schedule.walking_sigma_a=null to turn it off"
             )

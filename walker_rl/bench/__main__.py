@@ -193,6 +193,10 @@ def _ratios(f: dict[str, float | None]) -> dict[str, float | None | str]:
             f, "default_loop_fps", "sb3_fps_default_updates_per_frame"
         ),
         "default_fork_loop_vs_default_loop": _ratio(f, "default_fork_loop_fps", "default_loop_fps"),
+        # the share of python train.py's time per frame that collection alone takes (the
+        # collector with the noisy actor, 10 frames per batch): the most an asynchronous
+        # collector, stepping the env in another process beside the updates, could hide
+        "collection_share_of_default_loop": _ratio(f, "default_loop_fps", "collector_fps_batch10"),
         "update_gflops_vs_matmul_peak": update_gflops,
         # speed of a short compiled run against eager: eager's seconds / compiled's
         **{
