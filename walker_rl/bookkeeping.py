@@ -30,6 +30,7 @@ from walker_rl.evaluation import actor_from_checkpoint
 from walker_rl.knobs import read_knobs
 from walker_rl.loggers import make_logger
 from walker_rl.networks import xavier_reinit_
+from walker_rl.replay import n_step_return_of
 from walker_rl.rng import rng_state, training_rng_kept
 from walker_rl.run_log import (
     SOLVED_RETURN,
@@ -142,6 +143,7 @@ class Bookkeeping:
 
     def checkpoint_state(self, frames: int, update_credit: float) -> dict:
         """What ``last.pt`` and ``best.pt`` hold: everything a resume continues from."""
+        n_step_return = n_step_return_of(self.buffer)
         return {
             "config": self.config_dict,
             "observation_size": self.observation_size,
@@ -157,6 +159,8 @@ class Bookkeeping:
             },
             "selection": self.selector.state_dict(),
             "rng": rng_state(),
+            # agent.n_steps > 1: the frames still waiting for their n-step windows
+            "n_step_return": None if n_step_return is None else n_step_return.state_dict(),
         }
 
     def stored(self, transitions: TensorDictBase) -> None:

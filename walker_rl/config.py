@@ -147,6 +147,10 @@ class AgentConfig:
     # (The paper writes it the other way round; its values read as this convention.)
     tau: float = 0.05
     gamma: float = 0.99  # discount
+    # TD targets over n env steps (walker_rl.transforms.NStepReturn on the replay buffer): the
+    # n discounted rewards, then gamma^n times the target critics at the n-th next observation
+    # (fewer steps where the episode ends). 1 is TD3's one-step target; agent=fork needs 1
+    n_steps: int = 1
     sigma_a: float = 0.1  # std of the Gaussian exploration noise added to actions
     sigma_t: float = 0.2  # std of the target policy smoothing noise (TD3)
     noise_clip: float = 0.5  # the smoothing noise is clipped to [-noise_clip, noise_clip]
@@ -172,6 +176,12 @@ class AgentConfig:
         _positive("agent.lr", self.lr)
         _in_unit_interval("agent.tau", self.tau)
         _in_unit_interval("agent.gamma", self.gamma)
+        _at_least("agent.n_steps", self.n_steps, 1)
+        if self.kind == "fork" and self.n_steps != 1:
+            raise ConfigError(
+                f"agent.n_steps={self.n_steps}: agent=fork needs 1 (its system network "
+                "learns the next observation of one step)"
+            )
         _at_least("agent.sigma_a", self.sigma_a, 0.0)
         _at_least("agent.sigma_t", self.sigma_t, 0.0)
         _at_least("agent.noise_clip", self.noise_clip, 0.0)

@@ -14,6 +14,7 @@ from torchrl.data.replay_buffers.samplers import Sampler
 from torchrl.data.replay_buffers.storages import Storage
 
 from walker_rl.config import SAMPLERS
+from walker_rl.transforms import NStepReturn
 
 
 class FadeSampler(Sampler):
@@ -348,16 +349,27 @@ def make_replay_buffer(
     device: str | torch.device = "cpu",
     priority_alpha: float = 0.4,
     priority_floor: float = 1.0,
+    n_steps: int = 1,
+    gamma: float = 0.99,
 ) -> TensorDictReplayBuffer:
     """A ``TensorDictReplayBuffer`` over a ``DirectGatherStorage`` of ``capacity`` transitions.
 
     The storage allocates its tensors on the first write. The batch size is given to each
-    ``sample(batch_size)`` call, since the scheduler changes it while training runs.
+    ``sample(batch_size)`` call, since the scheduler changes it while training runs. With
+    ``n_steps > 1`` the buffer stores n-step transitions (``NStepReturn``, discounted by
+    ``gamma``).
     """
     return TensorDictReplayBuffer(
         storage=DirectGatherStorage(int(capacity), device=device),
         sampler=make_sampler(sampler, fade, int(capacity), priority_alpha, priority_floor),
+        transform=NStepReturn(n_steps, gamma) if n_steps > 1 else None,
     )
+
+
+def n_step_return_of(buffer: TensorDictReplayBuffer) -> NStepReturn | None:
+    """The buffer's ``NStepReturn``, whose waiting frames a checkpoint keeps; None without."""
+    transforms = buffer.transform if buffer.transform is not None else []
+    return next((t for t in transforms if isinstance(t, NStepReturn)), None)
 
 
 def is_prioritized(buffer: TensorDictReplayBuffer) -> bool:

@@ -24,7 +24,7 @@ from walker_rl.config import TrainConfig, resolve_device
 from walker_rl.envs import episode_seeder, make_env, reward_clip_of
 from walker_rl.knobs import make_knobs, read_knobs
 from walker_rl.networks import xavier_reinit_
-from walker_rl.replay import is_prioritized, make_replay_buffer
+from walker_rl.replay import is_prioritized, make_replay_buffer, n_step_return_of
 from walker_rl.rng import seed_everything, set_rng_state
 from walker_rl.run_log import EpisodeTracker, Summary, truncate_csv
 from walker_rl.schedules import ScheduleHook, build_schedule_hook
@@ -82,6 +82,9 @@ def _restore(
     truncate_csv(run_dir / "updates.csv", "frames", frames)
     truncate_csv(run_dir / "evaluations.csv", "episode", summary.episodes)
     load_buffer(buffer, run_dir / "checkpoints" / "buffer", frames)
+    n_step_return = n_step_return_of(buffer)
+    if n_step_return is not None:
+        n_step_return.load_state_dict(resume["n_step_return"])
     return summary, tracker, frames, resume["progress"]["update_credit"]
 
 
@@ -124,6 +127,8 @@ def train(
         device,
         priority_alpha=cfg.replay.priority_alpha,
         priority_floor=cfg.replay.priority_floor,
+        n_steps=cfg.agent.n_steps,
+        gamma=cfg.agent.gamma,
     )
     prioritized = is_prioritized(buffer)
     knobs = make_knobs(agent, clip)

@@ -1,13 +1,16 @@
-"""The capped minimum reward of the paper (section 1.4) as a TorchRL transform."""
+"""TorchRL transforms: the paper's capped minimum reward (section 1.4), n-step TD targets."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
+from typing import Any
+
 import torch
+from tensordict import TensorDict, TensorDictBase
 from tensordict.utils import NestedKey
 from torchrl.data import Bounded, Composite, TensorSpec, Unbounded
-from torchrl.envs.transforms import Transform
+from torchrl.envs.transforms import MultiStepTransform, Transform
 
 
 class MinRewardClip(Transform):
@@ -94,3 +97,70 @@ class MinRewardClip(Transform):
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(min_reward={self.min_reward:g}, keys={self.in_keys})"
+
+
+class NStepReturn(MultiStepTransform):
+    """TorchRL's ``MultiStepTransform`` with the done flags of each window's last step.
+
+    A replay-buffer transform: each transition written to the buffer gets the discounted sum
+    of the next ``n_steps`` rewards (fewer where the episode ends first), the observation
+    after the last of them as its ``("next", "observation")``, and ``steps_to_next_obs``, from
+    which TorchRL's TD(0) estimator discounts the bootstrap by ``gamma ** steps``. The last
+    ``n_steps`` frames of each extend wait for the frames that complete their windows.
+
+    ``MultiStepTransform`` keeps each transition's own done flags, so a window that ends in a
+    fall (``terminated``) would still bootstrap from the fallen state; this subclass takes
+    ``done``, ``terminated`` and ``truncated`` from the window's last step. Its state (the
+    frames that wait) is in ``state_dict()``, plain tensors, so a resumed run writes the same
+    transitions as an uninterrupted one.
+
+    Args:
+        n_steps: rewards summed per target; 1 leaves every transition as it is.
+        gamma: discount of the summed rewards, the loss's ``gamma``.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+        >>> flags = torch.tensor([[False], [False], [True], [False]])
+        >>> frames = TensorDict({"observation": torch.arange(4.0)[:, None], "next": {
+        ...     "observation": torch.arange(1.0, 5.0)[:, None], "reward": torch.ones(4, 1),
+        ...     "done": flags, "terminated": flags, "truncated": torch.zeros(4, 1, dtype=bool)}},
+        ...     batch_size=[4])
+        >>> rb = TensorDictReplayBuffer(storage=LazyTensorStorage(10),
+        ...                             transform=NStepReturn(n_steps=2, gamma=0.5))
+        >>> _ = rb.extend(frames)  # the last 2 frames wait for their windows
+        >>> stored = rb[:]
+        >>> stored["next", "reward"].flatten(), stored["next", "terminated"].flatten()
+        (tensor([1.5000, 1.5000]), tensor([False,  True]))
+        >>> stored["steps_to_next_obs"].flatten(), stored["next", "observation"].flatten()
+        (tensor([2, 2]), tensor([2., 3.]))
+    """
+
+    def __init__(self, n_steps: int, gamma: float) -> None:
+        super().__init__(n_steps, gamma)
+
+    def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase | None:
+        waiting = self._buffer
+        out = super()._inv_call(tensordict)
+        if out is None:
+            return None
+        last_step = torch.arange(out.shape[-1]) + out["steps_to_next_obs"].reshape(-1) - 1
+        for key in self.done_keys:
+            if ("next", key) not in tensordict.keys(True):
+                continue
+            flags = tensordict["next", key]
+            if waiting is not None:
+                flags = torch.cat([waiting["next", key], flags])
+            out["next", key] = flags[last_step]
+        return out.exclude("gamma", "nonterminal", ("next", "original_reward"))
+
+    def get_extra_state(self) -> dict[str, Any]:
+        waiting = None if self._buffer is None else self._buffer.to_dict()
+        return {"waiting": waiting}
+
+    def set_extra_state(self, state: dict[str, Any]) -> None:
+        waiting = state["waiting"]
+        self._buffer = None
+        if waiting is not None:
+            self._buffer = TensorDict(waiting, batch_size=[len(waiting["observation"])])
