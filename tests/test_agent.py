@@ -132,6 +132,21 @@ def test_truncation_bootstraps_and_a_fall_does_not(env, batch):
     assert target[0] != 0 and target[1] == 0
 
 
+def test_n_step_transitions_discount_the_bootstrap_by_gamma_to_their_steps(env, batch):
+    """NStepReturn's steps_to_next_obs reaches TD0: target = r + gamma^k (1 - terminated) Q'."""
+    agent = TD3Agent(24, env.action_spec, HP)
+    agent.loss.policy_noise = 0.0
+    sample = batch[:3].clone()
+    sample["next", "terminated"] = torch.zeros(3, 1, dtype=torch.bool)
+    one_step = agent.loss.value_loss(sample)[1]["target_value"]
+    sample["steps_to_next_obs"] = torch.tensor([[1], [2], [5]])
+    n_step = agent.loss.value_loss(sample)[1]["target_value"]
+    reward = sample["next", "reward"].flatten()
+    bootstrap = (one_step - reward) / HP.gamma
+    assert torch.allclose(n_step, reward + HP.gamma ** torch.tensor([1.0, 2.0, 5.0]) * bootstrap)
+    assert not torch.allclose(n_step, one_step)
+
+
 def _torchrl_parts_agent(env, hp):
     """A TD3Agent with TorchRL's own TD3Loss.actor_loss and SoftUpdate, for comparisons."""
     agent = TD3Agent(24, env.action_spec, hp)

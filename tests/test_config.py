@@ -122,7 +122,11 @@ def test_the_runs_behind_the_readme_ran_the_default(folder, seed):
 
 
 # keys added after those runs, with the values that leave training as the runs had it
-ADDED_SINCE = {("schedule", "walking_sigma_a"): None, ("schedule", "walking_return"): 300.0}
+ADDED_SINCE = {
+    ("schedule", "walking_sigma_a"): None,
+    ("schedule", "walking_return"): 300.0,
+    ("agent", "n_steps"): 1,
+}
 
 
 def test_baseline_is_the_papers_initial_hyperparameters():
@@ -276,6 +280,7 @@ TRAIN_OUT_OF_RANGE = {
     "agent.lr": ["0", "inf"],
     "agent.tau": ["0", "1.5"],
     "agent.gamma": ["0", "1.5"],
+    "agent.n_steps": ["0", "2.5"],
     "agent.sigma_a": ["-0.1"],
     "agent.sigma_t": ["-0.1"],
     "agent.noise_clip": ["-1"],

@@ -312,6 +312,7 @@ def test_resume_of_a_fork_run_reaches_the_uninterrupted_state(device, tmp_path):
             "widths, e.g. [400,300]",
         ),
         ("agent.fork.adaptive_weight=maybe", "agent.fork.adaptive_weight=maybe: must be true or"),
+        ("agent.n_steps=3", "agent.n_steps=3: agent=fork needs 1"),
     ],
 )
 def test_bad_fork_values_are_one_line_errors(override, message):

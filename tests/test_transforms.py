@@ -1,4 +1,4 @@
-"""MinRewardClip on real BipedalWalker rollouts, alone and inside the pipeline's Compose."""
+"""MinRewardClip and NStepReturn on real BipedalWalker rollouts."""
 
 import pytest
 import torch
@@ -7,7 +7,8 @@ from torchrl.envs import Compose, GymEnv, RewardSum, TransformedEnv
 from torchrl.envs.utils import check_env_specs
 
 from walker_rl.envs import CLIPPED_RETURN, RAW_RETURN, RAW_REWARD, make_env, reward_clip_of
-from walker_rl.transforms import MinRewardClip
+from walker_rl.training import STORED_KEYS
+from walker_rl.transforms import MinRewardClip, NStepReturn
 
 
 def falling_rollout(env, steps=400):
@@ -77,3 +78,85 @@ def test_reward_spec_is_bounded_below_by_min_reward_and_follows_it():
     assert env.reward_spec["reward"].space.low.item() == -30.0
     assert env.reward_spec["reward"].is_in(torch.tensor([-29.0]))
     check_env_specs(env)
+
+
+# ---- NStepReturn: n-step transitions on the replay buffer ----
+
+
+def one_step_frames(seed=0, steps=300):
+    """A real run of frames across several falls, as the collector hands them to the buffer."""
+    env = make_env("normal", seed=seed)
+    torch.manual_seed(seed)
+    with torch.no_grad():
+        frames = env.rollout(steps, break_when_any_done=False)
+    assert frames["next", "terminated"].sum() >= 2
+    return frames.select(*STORED_KEYS)
+
+
+def n_step_by_hand(frames, n, gamma):
+    """Each frame's n-step target terms, written out from the definition, one frame at a time."""
+    rewards = frames["next", "reward"].flatten()
+    done = frames["next", "done"].flatten()
+    out = []
+    for t in range(len(frames) - n):
+        total, k = 0.0, 0
+        while True:
+            total += gamma**k * float(rewards[t + k])
+            k += 1
+            if done[t + k - 1] or k == n:
+                break
+        last = frames[t + k - 1]
+        out.append((total, k, bool(last["next", "terminated"]), last["next", "observation"]))
+    return out
+
+
+def extend_in_pieces(transform, frames, sizes):
+    stored, start = [], 0
+    for size in sizes:
+        out = transform.inv(frames[start : start + size])
+        if out is not None:
+            stored.append(out)
+        start += size
+    return torch.cat(stored)
+
+
+@pytest.mark.parametrize("n", [1, 3, 5])
+@pytest.mark.parametrize(
+    "sizes", [[300], [10] * 30, [1, 2, 7, 40, 250]], ids=["one", "tens", "odd"]
+)
+def test_n_step_return_matches_the_definition_across_falls_and_batch_edges(n, sizes):
+    frames = one_step_frames()
+    gamma = 0.9
+    stored = extend_in_pieces(NStepReturn(n, gamma), frames, sizes)
+    expected = n_step_by_hand(frames, n, gamma)
+    assert len(stored) == len(expected) == len(frames) - n
+    for row, (reward, steps, terminated, next_observation) in zip(stored, expected, strict=True):
+        assert float(row["next", "reward"]) == pytest.approx(reward, rel=1e-5, abs=1e-5)
+        assert int(row["steps_to_next_obs"]) == steps
+        assert bool(row["next", "terminated"]) == terminated
+        assert torch.equal(row["next", "observation"], next_observation)
+    assert torch.equal(stored["observation"], frames["observation"][: len(stored)])
+    assert set(stored.keys(True, True)) == set(STORED_KEYS) | {"steps_to_next_obs"}
+
+
+def test_a_window_that_ends_in_a_fall_is_terminal_and_the_one_before_bootstraps():
+    frames = one_step_frames()
+    stored = NStepReturn(3, 0.99).inv(frames)
+    fall = int(frames["next", "terminated"].flatten().nonzero()[0])
+    assert stored["next", "terminated"][fall - 2 : fall + 1].flatten().tolist() == [True] * 3
+    assert stored["steps_to_next_obs"][fall - 2 : fall + 1].flatten().tolist() == [3, 2, 1]
+    assert not bool(stored["next", "terminated"][fall - 3])  # its window ends before the fall
+
+
+def test_n_step_return_state_dict_continues_as_if_never_stopped():
+    frames = one_step_frames()
+    whole = NStepReturn(3, 0.99)
+    first = whole.inv(frames[:100])
+    rest = whole.inv(frames[100:])
+    stopped = NStepReturn(3, 0.99)
+    stopped.inv(frames[:100])
+    state = stopped.waiting_state()
+    resumed = NStepReturn(3, 0.99)
+    resumed.load_waiting_state(state)
+    assert torch.equal(resumed.inv(frames[100:])["next", "reward"], rest["next", "reward"])
+    assert len(first) + len(rest) == len(frames) - 3

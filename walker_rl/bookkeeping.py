@@ -160,7 +160,7 @@ class Bookkeeping:
             "selection": self.selector.state_dict(),
             "rng": rng_state(),
             # agent.n_steps > 1: the frames still waiting for their n-step windows
-            "n_step_return": None if n_step_return is None else n_step_return.state_dict(),
+            "n_step_return": None if n_step_return is None else n_step_return.waiting_state(),
         }
 
     def stored(self, transitions: TensorDictBase) -> None:

@@ -84,7 +84,7 @@ def _restore(
     load_buffer(buffer, run_dir / "checkpoints" / "buffer", frames)
     n_step_return = n_step_return_of(buffer)
     if n_step_return is not None:
-        n_step_return.load_state_dict(resume["n_step_return"])
+        n_step_return.load_waiting_state(resume["n_step_return"])
     return summary, tracker, frames, resume["progress"]["update_credit"]
 
 

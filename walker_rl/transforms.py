@@ -110,7 +110,7 @@ class NStepReturn(MultiStepTransform):
     ``MultiStepTransform`` keeps each transition's own done flags, so a window that ends in a
     fall (``terminated``) would still bootstrap from the fallen state; this subclass takes
     ``done``, ``terminated`` and ``truncated`` from the window's last step. Its state (the
-    frames that wait) is in ``state_dict()``, plain tensors, so a resumed run writes the same
+    frames that wait) is ``waiting_state()``, plain tensors, so a resumed run writes the same
     transitions as an uninterrupted one.
 
     Args:
@@ -154,11 +154,13 @@ class NStepReturn(MultiStepTransform):
             out["next", key] = flags[last_step]
         return out.exclude("gamma", "nonterminal", ("next", "original_reward"))
 
-    def get_extra_state(self) -> dict[str, Any]:
-        waiting = None if self._buffer is None else self._buffer.to_dict()
-        return {"waiting": waiting}
+    def waiting_state(self) -> dict[str, Any]:
+        """The frames that wait for their windows, as plain tensors (a checkpoint keeps them;
+        not in ``state_dict()``, which TorchRL's buffer dump would pickle beside the data)."""
+        return {"waiting": None if self._buffer is None else self._buffer.to_dict()}
 
-    def set_extra_state(self, state: dict[str, Any]) -> None:
+    def load_waiting_state(self, state: dict[str, Any]) -> None:
+        """Takes back what ``waiting_state`` gave."""
         waiting = state["waiting"]
         self._buffer = None
         if waiting is not None:
