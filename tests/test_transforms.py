@@ -148,15 +148,44 @@ def test_a_window_that_ends_in_a_fall_is_terminal_and_the_one_before_bootstraps(
     assert not bool(stored["next", "terminated"][fall - 3])  # its window ends before the fall
 
 
-def test_n_step_return_state_dict_continues_as_if_never_stopped():
+def test_a_window_cut_by_the_time_limit_bootstraps_from_its_last_observation():
+    frames = one_step_frames()[:6].clone()
+    frames["next", "done"][:] = False
+    frames["next", "terminated"][:] = False
+    frames["next", "done"][2] = True  # truncated: done, not terminated
+    stored = NStepReturn(3, 0.5).inv(frames)
+    assert stored["steps_to_next_obs"].flatten().tolist() == [3, 2, 1]
+    assert not stored["next", "terminated"].any() and stored["next", "done"].all()
+    assert torch.equal(stored["next", "observation"][1], frames["next", "observation"][2])
+
+
+def test_n_step_return_waiting_state_continues_as_if_never_stopped():
     frames = one_step_frames()
+    end = int(frames["next", "done"].flatten().nonzero()[0])  # a stop at an episode's end
     whole = NStepReturn(3, 0.99)
-    first = whole.inv(frames[:100])
-    rest = whole.inv(frames[100:])
+    whole.inv(frames[: end + 1])
+    rest = whole.inv(frames[end + 1 :])
     stopped = NStepReturn(3, 0.99)
-    stopped.inv(frames[:100])
-    state = stopped.waiting_state()
+    stopped.inv(frames[: end + 1])
     resumed = NStepReturn(3, 0.99)
-    resumed.load_waiting_state(state)
-    assert torch.equal(resumed.inv(frames[100:])["next", "reward"], rest["next", "reward"])
-    assert len(first) + len(rest) == len(frames) - 3
+    resumed.load_waiting_state(stopped.waiting_state())
+    continued = resumed.inv(frames[end + 1 :])
+    assert (continued == rest).all()
+    assert not torch.equal(
+        NStepReturn(3, 0.99).inv(frames[end + 1 :])["observation"][:3], rest["observation"][:3]
+    )  # without the state the first rows differ
+
+
+def test_a_restore_mid_episode_ends_the_waiting_episode_before_the_reset():
+    """A run stopped inside an episode resumes in a fresh one: no window spans the reset."""
+    frames = one_step_frames()
+    stopped = NStepReturn(3, 0.99)
+    stopped.inv(frames[:20])
+    assert not frames["next", "done"][:20].any()
+    resumed = NStepReturn(3, 0.99)
+    resumed.load_waiting_state(stopped.waiting_state())
+    after_reset = frames[100:110]  # whatever comes next, the waiting windows end at 19
+    out = resumed.inv(after_reset)
+    assert out["steps_to_next_obs"][:3].flatten().tolist() == [3, 2, 1]
+    assert not out["next", "terminated"][:3].any()
+    assert torch.equal(out["next", "observation"][2], frames["next", "observation"][19])

@@ -140,11 +140,14 @@ class NStepReturn(MultiStepTransform):
         super().__init__(n_steps, gamma)
 
     def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase | None:
+        if self._buffer is not None and self._buffer.device != tensordict.device:
+            self._buffer = self._buffer.to(tensordict.device)  # waiting frames of a checkpoint
         waiting = self._buffer
         out = super()._inv_call(tensordict)
         if out is None:
             return None
-        last_step = torch.arange(out.shape[-1]) + out["steps_to_next_obs"].reshape(-1) - 1
+        steps = out["steps_to_next_obs"].reshape(-1)
+        last_step = torch.arange(out.shape[-1], device=steps.device) + steps - 1
         for key in self.done_keys:
             if ("next", key) not in tensordict.keys(True):
                 continue
@@ -160,8 +163,12 @@ class NStepReturn(MultiStepTransform):
         return {"waiting": None if self._buffer is None else self._buffer.to_dict()}
 
     def load_waiting_state(self, state: dict[str, Any]) -> None:
-        """Takes back what ``waiting_state`` gave."""
+        """Takes back what ``waiting_state`` gave. The env resets after a restore, so the
+        last waiting frame ends its episode: ``done`` (a truncation unless it fell), which
+        changes nothing where the run had stopped at an episode's end."""
         waiting = state["waiting"]
         self._buffer = None
         if waiting is not None:
-            self._buffer = TensorDict(waiting, batch_size=[len(waiting["observation"])])
+            waiting = TensorDict(waiting, batch_size=[len(waiting["observation"])])
+            waiting["next", "done"][-1] = True
+            self._buffer = waiting
