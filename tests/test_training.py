@@ -168,7 +168,8 @@ def test_scheduled_updates_per_frame_sets_the_updates_taken(tmp_path):
     cfg = compose_train_config(
         [
             *TINY,
-            "total_frames=600",
+            "total_frames=5000",
+            "total_episodes=3",  # by episodes: their lengths vary with float rounding
             "agent.updates_per_frame=1",
             "schedule.stall_reward=-1000",  # episode 1 fires the trigger (t = 0 there)
             "schedule.horizon=1",
@@ -181,7 +182,11 @@ def test_scheduled_updates_per_frame_sets_the_updates_taken(tmp_path):
     rows = read_rows(tmp_path)
     assert len(rows) >= 3
     assert [float(r["updates_per_frame"]) for r in rows[:3]] == [1.0, 1.0, 3.0]
-    one_per_frame = expected_updates(600, cfg.agent.first_update_frame, cfg.frames_per_batch)
-    tripled = 600 - int(rows[1]["frames"])  # frames after episode 2 get two more updates each
+    one_per_frame = expected_updates(
+        summary.frames, cfg.agent.first_update_frame, cfg.frames_per_batch
+    )
+    tripled = summary.frames - int(
+        rows[1]["frames"]
+    )  # frames after episode 2 get two more updates each
     assert one_per_frame + 2 * (tripled - cfg.frames_per_batch) <= summary.updates
     assert summary.updates <= one_per_frame + 2 * tripled
