@@ -185,8 +185,7 @@ def test_scheduled_updates_per_frame_sets_the_updates_taken(tmp_path):
     one_per_frame = expected_updates(
         summary.frames, cfg.agent.first_update_frame, cfg.frames_per_batch
     )
-    tripled = summary.frames - int(
-        rows[1]["frames"]
-    )  # frames after episode 2 get two more updates each
+    # frames after episode 2 get two more updates each
+    tripled = summary.frames - int(rows[1]["frames"])
     assert one_per_frame + 2 * (tripled - cfg.frames_per_batch) <= summary.updates
     assert summary.updates <= one_per_frame + 2 * tripled
