@@ -19,6 +19,7 @@ SCRIPTS = ROOT / "scripts"
 QUICK_ARGS = {
     "checkpoint_replay.py": ["RUN", "--checkpoint", "last.pt", "--episodes", "1"],
     "collection_parts.py": ["--quick"],
+    "compile_time.py": ["--quick"],
     "measure_buffer_dump.py": ["--quick", "--dir", "TMP"],
     "memory_table.py": ["RUN", "--every", "100"],
     "memory_vs_batch.py": ["--quick"],
@@ -30,6 +31,7 @@ QUICK_ARGS = {
 EXPECTED = {
     "checkpoint_replay.py": "| episode | recorded return (length) | noisy policy | actor alone |",
     "collection_parts.py": "| Collector, 10 frames per batch |",
+    "compile_time.py": "| inductor cache | first update (critic loss compiles) |",
     "measure_buffer_dump.py": "items=10000 dump_s=",
     "memory_table.py": "| episode | frames | RSS MB | buffer MB | RSS - buffer MB | batch size |",
     "memory_vs_batch.py": "| 8 | 250 |",
