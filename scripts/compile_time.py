@@ -3,9 +3,9 @@
     python scripts/compile_time.py [--threads 1]  # an empty inductor cache, then the filled one
     python scripts/compile_time.py --quick        # smoke test: tiny, aot_eager, one process
 
-Builds the default recipe's agent (LayerNorm critics, Huber critic loss, compiled losses) at
-the benchmark's sizes and times its first two updates, which compile the critic loss and
-then the actor loss, and a few updates after them. It does so twice, each in a fresh
+Builds ``python train.py``'s agent (conf/'s defaults: LayerNorm critics, Huber critic loss,
+compiled losses) at the benchmark's sizes and times its first two updates, which compile the
+critic loss and then the actor loss, and a few updates after them. It does so twice, each in a fresh
 process: with an empty inductor cache (``TORCHINDUCTOR_CACHE_DIR``), as on a machine's first
 compiled run, and with the cache that run filled, as on every later one. For each compiled
 graph the table gives dynamo's bytecode tracing (Python, paid on every run: nothing caches
@@ -16,7 +16,6 @@ inductor's caches skip on a later run), from ``torch._dynamo.utils.compile_times
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import subprocess
@@ -27,10 +26,13 @@ import time
 import torch
 
 from walker_rl.bench import SMOKE_TEST
+from walker_rl.bench.end_to_end import default_recipe_overrides
 from walker_rl.bench.measure import BenchSettings
+from walker_rl.compose import compose_train_config
 
 TRACING = "bytecode_tracing"
 BACKEND = "OutputGraph.call_user_compiler"
+UPDATES = 8  # timed per process: the two that compile, then the rest
 
 
 def measure(quick: bool) -> dict[str, object]:
@@ -39,7 +41,8 @@ def measure(quick: bool) -> dict[str, object]:
     from walker_rl.envs import make_env
 
     settings = BenchSettings(hidden_sizes=(16, 16), batch_size=8) if quick else BenchSettings()
-    hp = dataclasses.replace(settings.agent_config(), critic_layer_norm=True, critic_loss="huber")
+    # python train.py's own agent (conf/'s defaults) at the benchmark's sizes
+    hp = compose_train_config(default_recipe_overrides(settings)).agent
     env = make_env("normal", seed=0)
     agent = TD3Agent(
         env.observation_spec["observation"].shape[-1],
@@ -51,7 +54,7 @@ def measure(quick: bool) -> dict[str, object]:
     with torch.no_grad():
         rollout = env.rollout(hp.batch_size, agent.exploration_policy, break_when_any_done=False)
     # a fresh batch per update, as the buffer hands out: update() adds "td_error" to its batch
-    batches = [rollout.clone() for _ in range(8)]
+    batches = [rollout.clone() for _ in range(UPDATES)]
     seconds = []
     for batch in batches:
         start = time.perf_counter()
@@ -91,7 +94,7 @@ def main() -> None:
         print(SMOKE_TEST)
     print(
         "| inductor cache | first update (critic loss compiles) | second update (actor loss "
-        "compiles) | dynamo tracing per graph | backend per graph | 6 updates after |"
+        f"compiles) | dynamo tracing per graph | backend per graph | {UPDATES - 2} updates after |"
     )
     print("|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as cache_dir:
