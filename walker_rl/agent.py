@@ -7,6 +7,8 @@ FORK's forward-looking actor (``fork.py``); ``make_agent`` builds the one ``agen
 
 from __future__ import annotations
 
+from typing import Any
+
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictSequential
@@ -287,7 +289,7 @@ AGENTS: dict[str, type[TD3Agent]] = {"td3": TD3Agent, "fork": ForkAgent}
 
 
 def make_agent(
-    observation_size: int, action_spec: TensorSpec, hp: AgentConfig, **options
+    observation_size: int, action_spec: TensorSpec, hp: AgentConfig, **options: Any
 ) -> TD3Agent:
     """The agent ``hp.kind`` names (``td3`` or ``fork``); ``options`` as for ``TD3Agent``."""
     return AGENTS[hp.kind](observation_size, action_spec, hp, **options)

@@ -2,11 +2,12 @@
 
 ``train`` hands every finished episode to ``Bookkeeping.episode_ended``, which does these
 jobs in this order, one method each: the ``episodes.csv`` row and its live metrics, the
-schedule hook (trigger, schedules -> knobs), ``best.pt``'s choice (with
-``schedule.walking_sigma_a``, also the noise cap once the actor walks), the first-300
-record, the actor's Xavier re-initialisation while ``random_init_episodes`` last (after
-``best.pt``'s choice, so ``best.pt`` never holds a freshly drawn actor), ``last.pt``,
-``summary.json`` and the progress bar. ``run_ended`` makes the final save, however the loop ended.
+schedule hook (trigger, schedules -> knobs), the agent's own end-of-episode step (TD3-FORK's
+adaptive weight), ``best.pt``'s choice (with ``schedule.walking_sigma_a``, also the noise cap
+once the actor walks), the first-300 record, the actor's Xavier re-initialisation while
+``random_init_episodes`` last (after ``best.pt``'s choice, so ``best.pt`` never holds a
+freshly drawn actor), ``last.pt``, ``summary.json`` and the progress bar. ``run_ended``
+makes the final save, however the loop ended.
 """
 
 from __future__ import annotations

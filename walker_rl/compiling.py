@@ -123,8 +123,8 @@ def compile_loss(
 
     @functools.wraps(loss)
     def call(*args, **kwargs):
-        # set and restored by hand: cheaper per call than two config.patch contexts
-        # (scripts/torchrl_parts.py times both)
+        # set and restored by hand rather than by two config.patch contexts, which cost
+        # more per call
         saved = inductor_config.joint_custom_pre_pass, dynamo_config.recompile_limit
         try:
             inductor_config.joint_custom_pre_pass = graph_pass

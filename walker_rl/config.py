@@ -46,8 +46,9 @@ class ConfigError(ValueError):
 class RecipeConfig:
     """One row of the paper's section 2 table: where a scheduled run starts and ends.
 
-    Only ``schedule=linear|cosine|paper`` read it (they copy these values into the agent and
-    the schedule); an unscheduled run ignores it.
+    Every scheduled option reads it (``schedule=linear|cosine|paper|walker``, through
+    ``conf/schedule/paper_values.yaml``, which copies these values into the agent and the
+    schedule); ``learner=walker`` overrides its tau. ``schedule=none`` ignores it.
     """
 
     lr: float = 0.000526  # learning rate at the start ...
@@ -322,8 +323,8 @@ class TrainConfig:
     threads: int = 1  # torch.set_num_threads; 1 lets runs share cores, 2 is faster alone
     total_frames: int = 2_000_000  # the run ends at whichever of these comes first
     total_episodes: int | None = None  # null: no episode limit
-    # env steps per collector batch; their updates follow each batch (one update per frame
-    # at any value); 10 runs about 10% faster than 1 (docs/benchmarks.md)
+    # env steps per collector batch; their updates follow each batch (agent.updates_per_frame
+    # per frame at any value); 10 runs about 10% faster than 1 (docs/benchmarks.md)
     frames_per_batch: int = 10
     # torch.compile the TD3 losses (the first updates compile; see docs/benchmarks.md); the
     # default recipe turns it on (conf/learner/walker.yaml); with inductor and no working C++

@@ -73,7 +73,8 @@ def make_env(
     device: str | torch.device = "cpu",
     render: bool = False,
 ) -> TransformedEnv:
-    """``GymEnv`` + transforms: raw reward copy, ``MinRewardClip``, both returns, step count.
+    """``GymWrapper(make_gym_env(...))`` + transforms: raw reward copy, ``MinRewardClip``,
+    both returns, step count.
 
     Args:
         terrain: ``"normal"`` or ``"hardcore"`` (obstacles, stairs and pits).

@@ -16,6 +16,7 @@ FORK term is added only in updates whose system loss is below ``model_error_thre
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import torch
 import torch.nn.functional as F
@@ -137,7 +138,7 @@ class ForkTD3Loss(FirstCriticTD3Loss):
         horizon: int = 2,
         weight: float = 0.6,
         model_error_threshold: float = 0.01,
-        **td3_arguments,
+        **td3_arguments: Any,
     ) -> None:
         super().__init__(**td3_arguments)
         if horizon < 1:

@@ -16,7 +16,13 @@ class FirstCriticTD3Loss(TD3Loss):
     critic only. The loss and the actor's gradients are the same numbers: the discarded
     critics contributed exact zeros. The returned ``state_action_value_actor`` holds the
     first critic's values, shape ``[*batch]`` rather than ``[num_qvalue_nets, *batch]``.
-    Everything else, arguments included, is ``TD3Loss``'s.
+    Everything else is ``TD3Loss``'s.
+
+    Args:
+        actor_network, qvalue_network, action_spec, and every other keyword: as for
+            ``torchrl.objectives.TD3Loss`` (the critics, ``num_qvalue_nets`` of them, share
+            ``qvalue_network``'s structure; ``policy_noise`` and ``noise_clip`` set the
+            target smoothing).
 
     Examples:
         >>> import torch

@@ -1,8 +1,8 @@
 """The training loop: collect, store, update, and the end-of-episode hooks.
 
 Read top to bottom, ``train`` is the whole algorithm: a TorchRL ``Collector`` steps the env
-with the noisy actor, each batch goes into the replay buffer, TD3 updates follow (one per
-env step by default), and every finished episode goes to ``Bookkeeping``
+with the noisy actor, each batch goes into the replay buffer, TD3 updates follow
+(``agent.updates_per_frame`` per env step), and every finished episode goes to ``Bookkeeping``
 (``walker_rl.bookkeeping``): it is logged, fed to the schedule trigger, may replace
 ``best.pt``, re-initialises the actor while ``random_init_episodes`` last, and may write
 checkpoints.
