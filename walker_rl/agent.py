@@ -18,6 +18,7 @@ from torchrl.objectives import ValueEstimators
 
 from walker_rl.compiling import compile_loss
 from walker_rl.config import DEFAULT_COMPILE_BACKEND, AgentConfig
+from walker_rl.exploration import ColoredNoiseModule
 from walker_rl.fork import (
     ForkTD3Loss,
     adaptive_fork_weight,
@@ -34,7 +35,8 @@ class TD3Agent:
 
     ``update(batch)`` is one TD3 gradient step: the critics learn every call, the actor and
     the target networks every ``policy_delay`` calls. ``exploration_policy`` is the actor
-    followed by Gaussian noise of std ``sigma_a``, for the collector.
+    followed by noise of std ``sigma_a`` (Gaussian, or colored: ``hp.exploration_noise``),
+    for the collector.
 
     With ``compile=True`` the critic and actor losses go through ``torch.compile`` with
     ``compile_backend`` (``aot_eager``, or ``inductor`` with ``walker_rl.compiling``'s graph
@@ -107,13 +109,7 @@ class TD3Agent:
             self.loss.policy_noise = torch.tensor(hp.sigma_t, device=self.device)
         self.loss.make_value_estimator(ValueEstimators.TD0, gamma=hp.gamma)
         self.target_updater = make_soft_update(self.loss, hp.tau)
-        self.exploration = AdditiveGaussianModule(
-            spec=action_spec,
-            sigma_init=hp.sigma_a,
-            sigma_end=hp.sigma_a,
-            annealing_num_steps=1,
-            device=self.device,
-        )
+        self.exploration = make_exploration_noise(action_spec, hp, self.device)
         self.exploration_policy = TensorDictSequential(self.actor, self.exploration)
         # fused Adam: one kernel per step; about 10% faster updates than foreach here
         self.actor_optimizer = torch.optim.Adam(
@@ -286,6 +282,21 @@ class ForkAgent(TD3Agent):
 
 
 AGENTS: dict[str, type[TD3Agent]] = {"td3": TD3Agent, "fork": ForkAgent}
+
+
+def make_exploration_noise(
+    action_spec: TensorSpec, hp: AgentConfig, device: torch.device
+) -> AdditiveGaussianModule | ColoredNoiseModule:
+    """The noise ``hp.exploration_noise`` names, of std ``hp.sigma_a`` (a 0-dim ``sigma``)."""
+    if hp.exploration_noise == "colored":
+        return ColoredNoiseModule(action_spec, hp.sigma_a, hp.noise_exponent).to(device)
+    return AdditiveGaussianModule(
+        spec=action_spec,
+        sigma_init=hp.sigma_a,
+        sigma_end=hp.sigma_a,
+        annealing_num_steps=1,
+        device=device,
+    )
 
 
 def make_agent(

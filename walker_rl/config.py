@@ -21,6 +21,7 @@ SAMPLERS = ("uniform", "fade", "lap", "fade_lap")
 PRIORITISED_SAMPLERS = ("lap", "fade_lap")
 CRITIC_LOSSES = ("l2", "huber")
 AGENT_KINDS = ("td3", "fork")
+EXPLORATION_NOISES = ("gaussian", "colored")
 SCHEDULE_KINDS = ("constant", "linear", "cosine")
 SCHEDULED_PARAMS = (
     "lr",
@@ -153,6 +154,10 @@ class AgentConfig:
     # (fewer steps where the episode ends). 1 is TD3's one-step target; agent=fork needs 1
     n_steps: int = 1
     sigma_a: float = 0.1  # std of the Gaussian exploration noise added to actions
+    # gaussian: drawn afresh every step (TD3's) | colored: one sequence per episode with power
+    # spectrum 1 / f ** noise_exponent (walker_rl.exploration.ColoredNoiseModule), std sigma_a
+    exploration_noise: str = "gaussian"
+    noise_exponent: float = 1.0  # colored noise only: 1 pink, 0 white, 2 red (random walk)
     sigma_t: float = 0.2  # std of the target policy smoothing noise (TD3)
     noise_clip: float = 0.5  # the smoothing noise is clipped to [-noise_clip, noise_clip]
     policy_delay: int = 2  # actor and target networks update every policy_delay critic updates
@@ -184,6 +189,8 @@ class AgentConfig:
                 "learns the next observation of one step)"
             )
         _at_least("agent.sigma_a", self.sigma_a, 0.0)
+        _one_of("agent.exploration_noise", self.exploration_noise, EXPLORATION_NOISES)
+        _at_least("agent.noise_exponent", self.noise_exponent, 0.0)
         _at_least("agent.sigma_t", self.sigma_t, 0.0)
         _at_least("agent.noise_clip", self.noise_clip, 0.0)
         _at_least("agent.policy_delay", self.policy_delay, 1)

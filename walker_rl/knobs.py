@@ -15,6 +15,7 @@ from torchrl.modules import AdditiveGaussianModule
 from torchrl.objectives import SoftUpdate, TD3Loss
 
 from walker_rl.agent import TD3Agent
+from walker_rl.exploration import ColoredNoiseModule
 from walker_rl.transforms import MinRewardClip
 
 Knob = Callable[[float], None]
@@ -31,7 +32,7 @@ def set_tau(updater: SoftUpdate, value: float) -> None:
     updater.eps = 1.0 - value
 
 
-def set_exploration_sigma(noise: AdditiveGaussianModule, value: float) -> None:
+def set_exploration_sigma(noise: AdditiveGaussianModule | ColoredNoiseModule, value: float) -> None:
     noise.sigma.fill_(value)
 
 
