@@ -125,7 +125,10 @@ def test_the_runs_behind_the_readme_ran_the_default(folder, seed):
 ADDED_SINCE = {
     ("schedule", "walking_sigma_a"): None,
     ("schedule", "walking_return"): 300.0,
+    ("schedule", "walking_lr"): None,
     ("agent", "n_steps"): 1,
+    ("agent", "exploration_noise"): "gaussian",
+    ("agent", "noise_exponent"): 1.0,
 }
 
 
@@ -203,6 +206,7 @@ BAD_VALUES = [
         "schedule.walking_sigma_a=0.05 checkpoint.best_eval_episodes=0",
         "schedule.walking_sigma_a=0.05",
     ),
+    ("schedule.walking_lr=0.0001 checkpoint.best_eval_episodes=0", "schedule.walking_lr=0.0001"),
 ]
 
 
@@ -291,6 +295,8 @@ TRAIN_OUT_OF_RANGE = {
     "agent.random_init_episodes": ["-1"],
     "agent.critic_loss": ["l1"],
     "agent.kind": ["sac"],
+    "agent.exploration_noise": ["pink"],
+    "agent.noise_exponent": ["-1", "inf"],
     "agent.fork.system_hidden_sizes": ["[]", "[0]"],
     "agent.fork.reward_hidden_sizes": ["[]", "[-1]"],
     "agent.fork.model_lr": ["0", "nan"],
@@ -315,6 +321,7 @@ TRAIN_OUT_OF_RANGE = {
     "schedule.batch_size.end": ["0", "2000000", "100.5"],
     "schedule.updates_per_frame.end": ["0"],
     "schedule.walking_sigma_a": ["-0.1", "inf"],
+    "schedule.walking_lr": ["0", "inf"],
     "schedule.walking_return": ["nan"],
     "logger.backend": ["stdout"],
     "logger.update_every": ["0"],

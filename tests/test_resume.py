@@ -67,6 +67,17 @@ def test_resume_reaches_the_state_of_an_uninterrupted_run(device, tmp_path):
     assert [r["return"] for r in rows_a] == [r["return"] for r in rows_b]
 
 
+def test_a_run_with_colored_noise_resumes_to_the_same_episodes(tmp_path):
+    # one noise sequence per episode, drawn from torch's generator that checkpoints save
+    whole, split = whole_and_resumed(*SMALL, "agent.exploration_noise=colored", tmp_path=tmp_path)
+    rows_a, rows_b = episodes(whole), episodes(split)
+    assert [r["return"] for r in rows_a] == [r["return"] for r in rows_b]
+    a = load_checkpoint(whole / "checkpoints" / "last.pt")
+    b = load_checkpoint(split / "checkpoints" / "last.pt")
+    for key, value in a["agent"]["loss"].items():
+        assert torch.equal(value, b["agent"]["loss"][key]), key
+
+
 @pytest.mark.parametrize(
     "override,message",
     [
@@ -553,32 +564,34 @@ def test_resume_writes_through_no_link_planted_in_the_run_directory(tmp_path):
     assert not (run / "episodes.csv").is_symlink()
 
 
+@pytest.mark.parametrize("knob,ceiling", [("sigma_a", 0.02), ("lr", 5e-6)])
 @pytest.mark.parametrize("walking_return,capped", [(-1000.0, True), (1000.0, False)])
-def test_walking_sigma_a_caps_the_noise_after_a_walking_round_and_resume_keeps_it(
-    walking_return, capped, tmp_path
+def test_a_walking_cap_holds_after_a_walking_round_and_resume_keeps_it(
+    knob, ceiling, walking_return, capped, tmp_path
 ):
-    """Any first round passes a walking_return of -1000 and none passes 1000: the cap holds
-    from the episode after the first kept round, through a resume, or never comes."""
+    """Any first round passes a walking_return of -1000 and none passes 1000: the cap of
+    schedule.walking_sigma_a / walking_lr holds from the episode after the first kept round,
+    through a resume, or never comes."""
     options = [
-        "schedule.walking_sigma_a=0.02",
+        f"schedule.walking_{knob}={ceiling}",
         f"schedule.walking_return={walking_return}",
         "checkpoint.best_eval_episodes=2",
     ]
     whole, split = whole_and_resumed(*SMALL, *options, tmp_path=tmp_path)
     rows_a, rows_b = episodes(whole), episodes(split)
-    sigmas = [float(r["sigma_a"]) for r in rows_a]
-    assert sigmas == [float(r["sigma_a"]) for r in rows_b]
+    values = [float(r[knob]) for r in rows_a]
+    assert values == [float(r[knob]) for r in rows_b]
     assert [r["return"] for r in rows_a] == [r["return"] for r in rows_b]
     a = load_checkpoint(whole / "checkpoints" / "last.pt")
     b = load_checkpoint(split / "checkpoints" / "last.pt")
     assert a["schedule"] == b["schedule"] and a["knobs"] == b["knobs"]
     walking_episode = json.loads((whole / "summary.json").read_text())["walking_episode"]
     if capped:
-        assert walking_episode == 1 and a["schedule"]["ceilings"] == {"sigma_a": 0.02}
-        assert sigmas[0] > 0.02 and sigmas[1:] == pytest.approx([0.02] * 3)
+        assert walking_episode == 1 and a["schedule"]["ceilings"] == {knob: ceiling}
+        assert values[0] > ceiling and values[1:] == pytest.approx([ceiling] * 3)
     else:
         assert walking_episode is None and a["schedule"]["ceilings"] == {}
-        assert min(sigmas) > 0.02  # the linear schedule alone
+        assert min(values) > ceiling  # the linear schedule alone
 
 
 @pytest.mark.parametrize("device", DEVICES)

@@ -3,8 +3,8 @@
 ``train`` hands every finished episode to ``Bookkeeping.episode_ended``, which does these
 jobs in this order, one method each: the ``episodes.csv`` row and its live metrics, the
 schedule hook (trigger, schedules -> knobs), the agent's own end-of-episode step (TD3-FORK's
-adaptive weight), ``best.pt``'s choice (with ``schedule.walking_sigma_a``, also the noise cap
-once the actor walks), the first-300 record, the actor's Xavier re-initialisation while
+adaptive weight), ``best.pt``'s choice (with ``schedule.walking_sigma_a`` or ``walking_lr``, also
+their caps once the actor walks), the first-300 record, the actor's Xavier re-initialisation while
 ``random_init_episodes`` last (after ``best.pt``'s choice, so ``best.pt`` never holds a
 freshly drawn actor), ``last.pt``, ``summary.json`` and the progress bar. ``run_ended``
 makes the final save, however the loop ended.
@@ -239,22 +239,28 @@ class Bookkeeping:
                 kept = self.selector.keep(self.agent.actor, n, episode_frames, avg10)
             if kept:
                 summary.best_score, summary.best_episode = self.selector.best_score, n
-                self.cap_noise_once_walking(n)
+                self.cap_once_walking(n)
                 save_checkpoint(
                     self.checkpoints / "best.pt", self.checkpoint_state(frames, update_credit)
                 )
 
-    def cap_noise_once_walking(self, n: int) -> None:
-        """With ``schedule.walking_sigma_a``: once a kept actor returned ``walking_return`` or
-        more in every episode of its round (its score is the round's worst return), the
-        exploration noise is capped from the next episode on."""
-        walking_sigma_a = self.cfg.schedule.walking_sigma_a
+    def cap_once_walking(self, n: int) -> None:
+        """With ``schedule.walking_sigma_a`` or ``schedule.walking_lr``: once a kept actor
+        returned ``walking_return`` or more in every episode of its round (its score is the
+        round's worst return), the exploration noise and/or the learning rate are capped from
+        the next episode on."""
+        ceilings = {
+            "sigma_a": self.cfg.schedule.walking_sigma_a,
+            "lr": self.cfg.schedule.walking_lr,
+        }
+        ceilings = {name: value for name, value in ceilings.items() if value is not None}
         score = self.selector.best_score
-        if walking_sigma_a is None or self.summary.walking_episode is not None or score is None:
+        if not ceilings or self.summary.walking_episode is not None or score is None:
             return
         if score >= self.cfg.schedule.walking_return:
-            current = read_knobs(self.agent, self.clip)["sigma_a"]
-            self.schedule.cap("sigma_a", walking_sigma_a, current)
+            current = read_knobs(self.agent, self.clip)
+            for name, ceiling in ceilings.items():
+                self.schedule.cap(name, ceiling, current[name])
             self.summary.walking_episode = n
 
     def note_solved(self, n: int, episode_frames: int, avg10: float, wall_time: float) -> None:

@@ -254,12 +254,17 @@ class ScheduleConfig:
     # each, sigma_a stays at or below walking_sigma_a for the rest of the run, whatever its
     # schedule says. None: off. Needs checkpoint.best_eval_episodes > 0.
     walking_sigma_a: float | None = None
-    walking_return: float = 300.0  # see walking_sigma_a
+    # The same for the learning rate (actor and critics): after that round, lr stays at or
+    # below walking_lr, so the updates change a walking actor less. None: off.
+    walking_lr: float | None = None
+    walking_return: float = 300.0  # the return of every episode that counts as walking
 
     def __post_init__(self) -> None:
         _finite("schedule.stall_reward", self.stall_reward)
         if self.walking_sigma_a is not None:
             _at_least("schedule.walking_sigma_a", self.walking_sigma_a, 0.0)
+        if self.walking_lr is not None:
+            _positive("schedule.walking_lr", self.walking_lr)
         _finite("schedule.walking_return", self.walking_return)
         _at_least("schedule.horizon", self.horizon, 1)
         for name in SCHEDULED_PARAMS:
@@ -400,12 +405,14 @@ class TrainConfig:
             end = getattr(self.schedule, name).end
             if end is not None:
                 check(f"schedule.{name}.end", end)
-        if self.schedule.walking_sigma_a is not None and self.checkpoint.best_eval_episodes < 1:
-            raise ConfigError(
-                f"schedule.walking_sigma_a={_show(self.schedule.walking_sigma_a)}: must come with "
-                "checkpoint.best_eval_episodes >= 1 (the scoring rounds that show the actor "
-                "walks); set schedule.walking_sigma_a=null to turn it off"
-            )
+        for key in ("walking_sigma_a", "walking_lr"):
+            ceiling = getattr(self.schedule, key)
+            if ceiling is not None and self.checkpoint.best_eval_episodes < 1:
+                raise ConfigError(
+                    f"schedule.{key}={_show(ceiling)}: must come with "
+                    "checkpoint.best_eval_episodes >= 1 (the scoring rounds that show the actor "
+                    f"walks); set schedule.{key}=null to turn it off"
+                )
 
 
 VIDEO_FORMATS = ("mp4", "gif")

@@ -89,12 +89,9 @@ class ColoredNoiseModule(TensorDictModuleBase):
 
     def noise_at(self, step: int) -> torch.Tensor:
         """The unit-variance noise of episode step ``step`` (a new sequence where it starts)."""
-        if step == 0 or self._sequence is None or step - self._first_step >= self.sequence_length:
+        offset = step - self._first_step
+        if step == 0 or self._sequence is None or not 0 <= offset < self.sequence_length:
             self._draw(step)
-        elif step < self._first_step:
-            raise ValueError(
-                f"step_count={step} went back without an episode start (was {self._first_step})"
-            )
         return self._sequence[step - self._first_step]
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:

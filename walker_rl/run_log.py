@@ -53,7 +53,7 @@ class Summary:
     objective: float | None = None  # mean return of the last objective_episodes episodes
     best_score: float | None = None  # best.pt's worst return in the scoring round it won
     best_episode: int | None = None  # the episode after which best.pt was written
-    # the episode after which schedule.walking_sigma_a capped the exploration noise
+    # the episode after which schedule.walking_sigma_a / walking_lr capped sigma_a / lr
     walking_episode: int | None = None
     wall_time: float = 0.0
     fps: float = 0.0
