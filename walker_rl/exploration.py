@@ -22,12 +22,16 @@ class ColoredNoiseModule(TensorDictModuleBase):
     the walker tries whole movements. ``exponent=1`` is pink noise, which Eberhard et al. (2023,
     "Pink Noise Is All You Need", ICLR) found the best default for off-policy continuous
     control; 0 is white noise (i.i.d., like TD3's), 2 red noise (a random walk, close to
-    Ornstein-Uhlenbeck). Each action dimension gets its own unit-variance sequence of
-    ``sequence_length`` steps (drawn by the ``colorednoise`` package, which the paper's own
-    ``pink-noise-rl`` builds on), drawn when the env's
-    ``step_count`` is 0, i.e. at the start of every episode, and again if an episode outlasts
-    it. The sequence's random seed comes from torch's generator, so ``torch.manual_seed`` (and
-    the RNG state that checkpoints save) fixes the noise as it does TD3's.
+    Ornstein-Uhlenbeck). On BipedalWalker's normal terrain pink noise delayed learning
+    against Gaussian noise (docs/results.md), so ``agent.exploration_noise`` stays
+    ``gaussian`` by default.
+
+    Each action dimension gets its own unit-variance sequence of ``sequence_length`` steps
+    (drawn by the ``colorednoise`` package, which the paper's own ``pink-noise-rl`` builds
+    on), drawn when the env's ``step_count`` is 0, i.e. at the start of every episode, and
+    again if an episode outlasts it. The sequence's random seed comes from torch's generator,
+    so ``torch.manual_seed`` (and the RNG state that checkpoints save) fixes the noise as it
+    does TD3's.
 
     Like TorchRL's ``AdditiveGaussianModule``, it adds noise only when the exploration type is
     ``RANDOM`` (or unset), keeps ``sigma`` as a 0-dim buffer to be changed in place by
