@@ -47,7 +47,10 @@ def test_each_episode_starts_a_new_sequence_and_a_long_one_draws_another():
     first = episode_noise(module, 120)
     again = episode_noise(module, 120)
     assert not torch.allclose(first, again)  # a new episode, new noise
-    assert torch.equal(first[:50], module._sequence.new_tensor(first[:50]))
+    torch.manual_seed(0)  # the first 50 steps are one sequence, whatever the episode's length
+    assert torch.equal(
+        first[:50], episode_noise(ColoredNoiseModule(WIDE, 1.0, sequence_length=50), 50)
+    )
     # past sequence_length steps the episode goes on with a fresh sequence, not a repeat
     assert not torch.allclose(first[:50], first[50:100])
 

@@ -249,11 +249,7 @@ class Bookkeeping:
         returned ``walking_return`` or more in every episode of its round (its score is the
         round's worst return), the exploration noise and/or the learning rate are capped from
         the next episode on."""
-        ceilings = {
-            "sigma_a": self.cfg.schedule.walking_sigma_a,
-            "lr": self.cfg.schedule.walking_lr,
-        }
-        ceilings = {name: value for name, value in ceilings.items() if value is not None}
+        ceilings = self.cfg.schedule.walking_ceilings()
         score = self.selector.best_score
         if not ceilings or self.summary.walking_episode is not None or score is None:
             return

@@ -274,6 +274,12 @@ class ScheduleConfig:
         if self.updates_per_frame.end is not None:
             _positive("schedule.updates_per_frame.end", self.updates_per_frame.end)
 
+    def walking_ceilings(self) -> dict[str, float]:
+        """The knobs capped once ``best.pt`` walks, by parameter name: ``walking_sigma_a`` and
+        ``walking_lr`` where set."""
+        ceilings = {"sigma_a": self.walking_sigma_a, "lr": self.walking_lr}
+        return {name: value for name, value in ceilings.items() if value is not None}
+
     def active(self) -> dict[str, ParamSchedule]:
         """The parameters that really change (kind not constant)."""
         return {
@@ -405,13 +411,12 @@ class TrainConfig:
             end = getattr(self.schedule, name).end
             if end is not None:
                 check(f"schedule.{name}.end", end)
-        for key in ("walking_sigma_a", "walking_lr"):
-            ceiling = getattr(self.schedule, key)
-            if ceiling is not None and self.checkpoint.best_eval_episodes < 1:
+        for name, ceiling in self.schedule.walking_ceilings().items():
+            if self.checkpoint.best_eval_episodes < 1:
                 raise ConfigError(
-                    f"schedule.{key}={_show(ceiling)}: must come with "
+                    f"schedule.walking_{name}={_show(ceiling)}: must come with "
                     "checkpoint.best_eval_episodes >= 1 (the scoring rounds that show the actor "
-                    f"walks); set schedule.{key}=null to turn it off"
+                    f"walks); set schedule.walking_{name}=null to turn it off"
                 )
 
 

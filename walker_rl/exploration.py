@@ -88,13 +88,16 @@ class ColoredNoiseModule(TensorDictModuleBase):
         sequence = powerlaw_psd_gaussian(
             self.exponent, (action_size, self.sequence_length), random_state=rng
         )
-        self._sequence = torch.as_tensor(sequence.T, dtype=torch.float32)
+        self._sequence = torch.as_tensor(sequence.T, dtype=torch.float32, device=self.sigma.device)
         self._first_step = step
 
     def noise_at(self, step: int) -> torch.Tensor:
         """The unit-variance noise of episode step ``step`` (a new sequence where it starts)."""
-        offset = step - self._first_step
-        if step == 0 or self._sequence is None or not 0 <= offset < self.sequence_length:
+        if (
+            step == 0
+            or self._sequence is None
+            or not 0 <= step - self._first_step < self.sequence_length
+        ):
             self._draw(step)
         return self._sequence[step - self._first_step]
 
@@ -108,6 +111,6 @@ class ColoredNoiseModule(TensorDictModuleBase):
             )
         action = tensordict.get(self.action_key)
         step = int(tensordict.get(self.step_count_key).reshape(-1)[0])
-        noise = self.noise_at(step).to(action.device)
+        noise = self.noise_at(step)  # on sigma's device, which .to(device) moves
         tensordict.set(self.action_key, self.spec.project(action + self.sigma * noise))
         return tensordict
