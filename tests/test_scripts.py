@@ -19,6 +19,7 @@ SCRIPTS = ROOT / "scripts"
 QUICK_ARGS = {
     "checkpoint_replay.py": ["RUN", "--checkpoint", "last.pt", "--episodes", "1"],
     "collection_parts.py": ["--quick"],
+    "critic_loop_update.py": ["--quick"],
     "compile_time.py": ["--quick"],
     "measure_buffer_dump.py": ["--quick", "--dir", "TMP"],
     "memory_table.py": ["RUN", "--every", "100"],
@@ -31,6 +32,7 @@ QUICK_ARGS = {
 EXPECTED = {
     "checkpoint_replay.py": "| episode | recorded return (length) | noisy policy | actor alone |",
     "collection_parts.py": "| Collector, 10 frames per batch |",
+    "critic_loop_update.py": "| compiled update, critics one by one |",
     "compile_time.py": "| inductor cache | first update (critic loss compiles) |",
     "measure_buffer_dump.py": "items=10000 dump_s=",
     "memory_table.py": "| episode | frames | RSS MB | buffer MB | RSS - buffer MB | batch size |",
