@@ -14,12 +14,12 @@ reference. Before timing, the one-by-one losses are checked against the vmapped 
 same batch (relative error at most ``CHECK_TOLERANCE``).
 
 All variants run in one process, interleaved: each round times every variant once
-(``--updates`` updates each), in a new random order, and the ratios are taken round by round
-against the reference, so that the machine's drift between rounds cancels (on a shared
-virtual machine it moves rates by a factor of two within minutes). torch.compile keeps its
-graphs on the code it compiles, which every ``TD3Loss`` shares, so each compiled variant's
-losses are compiled through a function of their own (``own_code``); a recompile while
-timing raises.
+(``--updates`` updates each), in a new random order (``round_orders``), and the ratios are
+taken round by round against the reference, so that the machine's drift between rounds
+cancels (on a shared virtual machine it moves rates by a factor of two within minutes).
+torch.compile keeps its graphs on the code it compiles, which every ``TD3Loss`` shares, so
+each compiled variant's losses are compiled through a function of their own
+(``own_code``); a recompile while timing raises.
 
 ``--layer-norm`` gives the pipeline's critics LayerNorm, as ``python train.py`` has them.
 ``--quick`` times a few updates in one round with aot_eager in place of inductor: a smoke
@@ -30,9 +30,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import random
 import statistics
-import time
 from collections.abc import Callable
 
 import torch
@@ -40,7 +38,14 @@ from tensordict import TensorDict, TensorDictBase
 
 from walker_rl.agent import TD3Agent
 from walker_rl.bench import SMOKE_TEST
-from walker_rl.bench.measure import BenchSettings, filled_buffer, pipeline_update, plain_update
+from walker_rl.bench.measure import (
+    BenchSettings,
+    calls_per_second,
+    filled_buffer,
+    pipeline_update,
+    plain_update,
+    round_orders,
+)
 from walker_rl.bench.variants import no_recompiles
 from walker_rl.compiling import compile_loss
 from walker_rl.config import AgentConfig
@@ -151,12 +156,9 @@ def main(argv: list[str] | None = None) -> None:
 
     rates: dict[str, list[float]] = {name: [] for name in updates}
     with no_recompiles("a compiled variant"):
-        for _ in range(args.rounds):
-            for name in random.sample(list(updates), len(updates)):
-                start = time.perf_counter()
-                for _ in range(args.updates):
-                    updates[name]()
-                rates[name].append(args.updates / (time.perf_counter() - start))
+        for order in round_orders(list(updates), args.rounds, keep_first=False):
+            for name in order:
+                rates[name].append(calls_per_second(updates[name], args.updates, 1, warmup=0))
 
     print(f"losses checked: one by one against vmapped, worst relative error {error:.1e}")
     critics = "LayerNorm critics" if args.layer_norm else "critics without LayerNorm"
