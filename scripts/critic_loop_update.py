@@ -17,9 +17,8 @@ All variants run in one process, interleaved: each round times every variant onc
 (``--updates`` updates each), in a new random order (``round_orders``), and the ratios are
 taken round by round against the reference, so that the machine's drift between rounds
 cancels (on a shared virtual machine it moves rates by a factor of two within minutes).
-torch.compile keeps its graphs on the code it compiles, which every ``TD3Loss`` shares, so
-each compiled variant's losses are compiled through a function of their own
-(``own_code``); a recompile while timing raises.
+``compile_loss`` gives each compiled loss its own compile cache (``own_code``), so the
+variants' graphs stay apart; a recompile while timing raises.
 
 ``--layer-norm`` gives the pipeline's critics LayerNorm, as ``python train.py`` has them.
 ``--quick`` times a few updates in one round with aot_eager in place of inductor: a smoke
@@ -28,42 +27,25 @@ test, not a measurement.
 
 from __future__ import annotations
 
-import argparse
-import dataclasses
-import statistics
 from collections.abc import Callable
 
 import torch
 from tensordict import TensorDict, TensorDictBase
 
 from walker_rl.agent import TD3Agent
-from walker_rl.bench import SMOKE_TEST
-from walker_rl.bench.measure import (
-    BenchSettings,
-    calls_per_second,
-    filled_buffer,
-    pipeline_update,
-    plain_update,
-    round_orders,
+from walker_rl.bench.measure import BenchSettings, filled_buffer, pipeline_update, plain_update
+from walker_rl.bench.variants import (
+    interleaved_parser,
+    interleaved_settings,
+    print_interleaved_rates,
+    warm_up,
 )
-from walker_rl.bench.variants import no_recompiles
 from walker_rl.compiling import compile_loss
-from walker_rl.config import AgentConfig
 
 CHECK_TOLERANCE = 1e-4
 REFERENCE = "plain PyTorch, eager (reference)"
 VMAPPED = "compiled update, critics vmapped (the pipeline's)"
 ONE_BY_ONE = "compiled update, critics one by one"
-
-
-@dataclasses.dataclass(frozen=True)
-class Settings(BenchSettings):
-    critic_layer_norm: bool = False
-
-    def agent_config(self, kind: str = "td3") -> AgentConfig:
-        return dataclasses.replace(
-            super().agent_config(kind), critic_layer_norm=self.critic_layer_norm
-        )
 
 
 def critics_one_by_one(agent: TD3Agent) -> None:
@@ -81,25 +63,18 @@ def critics_one_by_one(agent: TD3Agent) -> None:
     loss._vmap_qvalue_network00 = each_critic
 
 
-def own_code(name: str, method: Callable) -> Callable:
-    """``method`` behind a function with a code object of its own, for torch.compile."""
-    namespace: dict = {}
-    exec(f"def {name}(batch):\n    return method(batch)", {"method": method}, namespace)
-    return namespace[name]
-
-
 def compiled_update(
-    settings: Settings, name: str, backend: str, one_by_one: bool
+    settings: BenchSettings, backend: str, one_by_one: bool
 ) -> tuple[Callable[[], object], TD3Agent]:
-    """The benchmark's pipeline update with its losses compiled through functions of their
-    own; the agent too, for the check."""
+    """The benchmark's pipeline update with its losses compiled anew; the agent too, for the
+    check."""
     agents = []
 
     def prepare(agent: TD3Agent, buffer) -> None:
         if one_by_one:
             critics_one_by_one(agent)
-        agent._value_loss = compile_loss(own_code(f"{name}_value", agent.loss.value_loss), backend)
-        agent._actor_loss = compile_loss(own_code(f"{name}_actor", agent.loss.actor_loss), backend)
+        agent._value_loss = compile_loss(agent.loss.value_loss, backend)
+        agent._actor_loss = compile_loss(agent.loss.actor_loss, backend)
         agents.append(agent)
 
     update = pipeline_update(
@@ -125,56 +100,20 @@ def check_same_losses(vmapped: TD3Agent, one_by_one: TD3Agent, batch: TensorDict
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument("--rounds", type=int, default=20, help="timed rounds, each variant once")
-    parser.add_argument("--updates", type=int, default=100, help="updates per variant per round")
-    parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--layer-norm", action="store_true", help="LayerNorm in the critics")
-    parser.add_argument("--quick", action="store_true", help="a smoke test, not a measurement")
-    args = parser.parse_args(argv)
-    if args.quick:
-        args.rounds, args.updates = 1, 3
-        print(SMOKE_TEST, flush=True)
-    backend = "aot_eager" if args.quick else "inductor"
-    torch.set_num_threads(args.threads)
-    settings = Settings(critic_layer_norm=args.layer_norm)
-
-    vmapped, vmapped_agent = compiled_update(settings, "vmapped", backend, one_by_one=False)
-    one_by_one, one_by_one_agent = compiled_update(settings, "one_by_one", backend, one_by_one=True)
+    args = interleaved_parser(__doc__).parse_args(argv)
+    backend, settings = interleaved_settings(args)
+    vmapped, vmapped_agent = compiled_update(settings, backend, one_by_one=False)
+    one_by_one, one_by_one_agent = compiled_update(settings, backend, one_by_one=True)
     updates = {
         REFERENCE: plain_update(settings, settings.batch_size),
         VMAPPED: vmapped,
         ONE_BY_ONE: one_by_one,
     }
-    for update in updates.values():  # both losses compile here
-        for _ in range(20):
-            update()
+    warm_up(updates)
     batch = filled_buffer("uniform", settings.device).sample(settings.batch_size)
     error = check_same_losses(vmapped_agent, one_by_one_agent, batch)
-
-    rates: dict[str, list[float]] = {name: [] for name in updates}
-    with no_recompiles("a compiled variant"):
-        for order in round_orders(list(updates), args.rounds, keep_first=False):
-            for name in order:
-                rates[name].append(calls_per_second(updates[name], args.updates, 1, warmup=0))
-
     print(f"losses checked: one by one against vmapped, worst relative error {error:.1e}")
-    critics = "LayerNorm critics" if args.layer_norm else "critics without LayerNorm"
-    print(
-        f"| update, batch 100, {critics}, {args.threads} thread(s) | updates/s (median of "
-        f"{args.rounds} rounds) | vs reference, round by round: median [min, max] |"
-    )
-    print("|---|---|---|")
-    for name, values in rates.items():
-        ratios = [a / b for a, b in zip(values, rates[REFERENCE], strict=True)]
-        print(
-            f"| {name} | {statistics.median(values):.0f} | {statistics.median(ratios):.3f} "
-            f"[{min(ratios):.3f}, {max(ratios):.3f}] |"
-        )
-    if args.quick:
-        print(SMOKE_TEST)
+    print_interleaved_rates(updates, REFERENCE, args)
 
 
 if __name__ == "__main__":

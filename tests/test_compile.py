@@ -11,7 +11,7 @@ from conftest import DEVICES
 from torch._dynamo.utils import counters
 
 from walker_rl.agent import TD3Agent
-from walker_rl.compiling import compile_loss, compile_or_fall_back, inductor_failure
+from walker_rl.compiling import compile_loss, compile_or_fall_back, inductor_failure, own_code
 from walker_rl.config import (
     COMPILE_BACKENDS,
     AgentConfig,
@@ -20,6 +20,7 @@ from walker_rl.config import (
 )
 from walker_rl.envs import make_env
 from walker_rl.knobs import make_knobs
+from walker_rl.networks import xavier_reinit_
 from walker_rl.replay import make_replay_buffer
 from walker_rl.training import STORED_KEYS
 
@@ -84,8 +85,9 @@ def test_compiled_update_matches_eager(normal_env, buffer, backend, hp, device):
 
 @pytest.mark.parametrize("backend", COMPILE_BACKENDS)
 def test_each_compiled_agent_runs_its_own_graphs(normal_env, buffer, backend):
-    # every TD3Loss shares one compile cache (TorchRL wraps its loss methods in one function);
-    # noise_clip is a Python float a graph bakes in, so only guards keep the agents apart
+    # TorchRL wraps every loss method in one function, on whose code torch.compile would keep
+    # every agent's graphs; noise_clip is a Python float a graph bakes in, and compile_loss
+    # keeps no guard on it: only each loss's own code keeps the agents apart
     clips = {0.5: None, 0.01: None}
     for clip in clips:
         hp = AgentConfig(hidden_sizes=[32, 32], sigma_t=1.0, noise_clip=clip)
@@ -121,6 +123,54 @@ def test_scheduled_values_do_not_recompile(normal_env, buffer, backend):
                 agent.update(buffer.sample(agent.batch_size))
     assert counters["stats"]["unique_graphs"] == graphs
     assert float(agent.loss.policy_noise) == pytest.approx(0.3)
+
+
+@pytest.mark.parametrize("backend", COMPILE_BACKENDS)
+def test_the_compiled_update_follows_what_training_changes_in_place(normal_env, buffer, backend):
+    # compile_loss keeps only tensor guards: a knob, a re-initialised actor and a loaded
+    # checkpoint must reach the compiled graphs through the tensors they change
+    agents = []
+    for compile in (False, True):
+        torch.manual_seed(0)
+        agents.append(
+            TD3Agent(24, normal_env.action_spec, HP, compile=compile, compile_backend=backend)
+        )
+    torch.manual_seed(1)
+    other = TD3Agent(24, normal_env.action_spec, HP)
+
+    def changes(agent: TD3Agent, step: int) -> None:
+        if step == 2:
+            make_knobs(agent, clip=None)["sigma_t"](0.05)
+        elif step == 4:
+            torch.manual_seed(2)
+            xavier_reinit_(agent.actor)
+        elif step == 6:
+            agent.load_state_dict(other.state_dict())
+
+    with torch._inductor.config.patch(fallback_random=True):
+        for step in range(8):
+            batch = buffer.sample(64)
+            losses = []
+            for agent in agents:
+                changes(agent, step)
+                torch.manual_seed(step)
+                losses.append(agent.update(batch.clone()))
+            for name, value in losses[0].items():
+                torch.testing.assert_close(losses[1][name], value, rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(
+        flat_parameters(agents[1]), flat_parameters(agents[0]), rtol=1e-5, atol=1e-6
+    )
+
+
+def test_each_compiled_loss_gets_code_of_its_own():
+    first, second = own_code(len), own_code(len)
+    assert first.__code__ is not second.__code__
+    assert first([1, 2]) == second([1, 2]) == 2
+
+
+def test_compile_loss_refuses_unknown_guards():
+    with pytest.raises(ValueError, match="guards='some': must be one of tensors, all"):
+        compile_loss(len, "aot_eager", guards="some")
 
 
 @pytest.mark.parametrize("backend", COMPILE_BACKENDS)

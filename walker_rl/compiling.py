@@ -15,8 +15,8 @@ from torch.utils.checkpoint import CheckpointPolicy
 aten = torch.ops.aten
 _ALIASES = (aten.alias.default, aten.view.default)
 _TRANSPOSE = [0, 2, 1]
-# graphs kept per code object (dynamo's default is 8): TorchRL's loss methods share one code
-# object, and a batch-size schedule padded in steps of 32 from 100 to 512 needs 2 x 14
+# graphs kept per compiled loss (dynamo's default is 8): a batch-size schedule padded in steps
+# of 32 from 100 to 512 needs 14
 RECOMPILE_LIMIT = 64
 
 
@@ -101,19 +101,73 @@ def _swap_transposed_product(graph: torch.fx.Graph, node: torch.fx.Node) -> None
         graph.erase_node(dead)
 
 
+# dynamo's guards that ``guards="tensors"`` keeps: each tensor's shape, dtype, device and
+# requires_grad, inputs that do not alias, and the global state (grad mode, autocast, ...)
+TENSOR_AND_STATE_GUARDS = frozenset(
+    {
+        "TENSOR_MATCH",
+        "NO_TENSOR_ALIASING",
+        "GLOBAL_STATE",
+        "TORCH_FUNCTION_MODE_STACK",
+        "DEFAULT_DEVICE",
+        "SHAPE_ENV",
+    }
+)
+GUARDS = ("tensors", "all")
+
+
+def keep_tensor_and_state_guards(entries: list) -> list[bool]:
+    """dynamo ``guard_filter_fn`` that keeps only ``TENSOR_AND_STATE_GUARDS``.
+
+    It drops the guards on Python objects: which modules, tensordicts and functions a graph
+    went through, their ids, types and plain attributes (``noise_clip``, ``gamma``, ...).
+    Tracing TD3's losses through TorchRL and tensordict leaves about a thousand of those per
+    graph, and checking them on every call costs the compiled update about a tenth of its
+    time (docs/benchmarks.md). They can be dropped only where none of those objects changes
+    after the first call, which ``compile_loss`` makes sure of by giving each loss its own
+    compile cache; what changes while training runs (parameters, ``policy_noise``) are
+    tensors changed in place, and a new batch size is a new shape.
+    """
+    return [entry.guard_type in TENSOR_AND_STATE_GUARDS for entry in entries]
+
+
+def own_code(function: Callable) -> Callable:
+    """``function`` behind a wrapper whose code object is new and used by nothing else.
+
+    torch.compile keeps its compiled graphs on the code object of the function it compiles.
+    TorchRL wraps every loss method of every ``LossModule`` in one function, so without this
+    the critic and the actor loss of every agent in the process share one cache: each call
+    checks the other graphs' guards first, and only those guards keep agents apart.
+    """
+
+    def call(*args, **kwargs):
+        return function(*args, **kwargs)
+
+    call.__code__ = call.__code__.replace()
+    return call
+
+
 def compile_loss(
     loss: Callable,
     backend: str,
     options: dict | None = None,
     graph_pass: CpuBackwardPass | None = None,
+    guards: str = "tensors",
 ) -> Callable:
     """``torch.compile(loss, backend=backend, options=options)``, with ``graph_pass`` for inductor.
 
-    ``graph_pass`` defaults to ``CpuBackwardPass()`` with both rewrites. It and dynamo's
-    ``RECOMPILE_LIMIT`` only matter while a graph is compiled, so they are set around each
-    call rather than process-wide.
+    ``loss`` is compiled through ``own_code``, so its graphs are its own. ``guards="tensors"``
+    keeps only the guards of ``keep_tensor_and_state_guards``: ``loss`` must then be a bound
+    method whose object changes only through tensors updated in place (``TD3Agent``'s
+    losses); ``"all"`` keeps dynamo's own. ``graph_pass`` defaults to ``CpuBackwardPass()``
+    with both rewrites. It and dynamo's ``RECOMPILE_LIMIT`` only matter while a graph is
+    compiled, so they are set around each call rather than process-wide.
     """
-    compiled = torch.compile(loss, backend=backend, options=options)
+    if guards not in GUARDS:
+        raise ValueError(f"guards={guards!r}: must be one of {', '.join(GUARDS)}")
+    if guards == "tensors":
+        options = {**(options or {}), "guard_filter_fn": keep_tensor_and_state_guards}
+    compiled = torch.compile(own_code(loss), backend=backend, options=options)
     if backend != "inductor":
         graph_pass = None
     elif graph_pass is None:

@@ -53,12 +53,18 @@ class BenchSettings:
     # (ours, plain PyTorch's, SB3's); the env always steps on the CPU, the samplers' figures
     # stay there too
     device: str = "cpu"
+    # LayerNorm in our agent's critics, as python train.py has them (the plain-PyTorch
+    # reference and SB3 have none)
+    critic_layer_norm: bool = False
 
     def agent_config(self, kind: str = "td3") -> AgentConfig:
         """The hyperparameters every implementation runs with: train.py's, at these sizes
         (``kind="fork"``: TD3-FORK with its default model networks)."""
         return AgentConfig(
-            kind=kind, hidden_sizes=list(self.hidden_sizes), batch_size=self.batch_size
+            kind=kind,
+            hidden_sizes=list(self.hidden_sizes),
+            batch_size=self.batch_size,
+            critic_layer_norm=self.critic_layer_norm,
         )
 
 
@@ -103,6 +109,30 @@ def round_orders(names: Sequence[str], rounds: int, keep_first: bool = True) -> 
         if round_number > 0 or not keep_first:
             shuffler.shuffle(order)
         yield order
+
+
+def interleaved_rates(
+    calls: dict[str, Callable[[], object]], rounds: int, per_round: int
+) -> dict[str, list[float]]:
+    """Each of ``calls``' calls/s in each of ``rounds`` rounds, ``per_round`` calls a time.
+
+    Every round times every call once, in a new random order (``round_orders``): on a shared
+    virtual machine the rate of everything moves by up to 2x within minutes, and the ratios
+    taken round by round (``round_ratios``) are what hold still.
+    """
+    rates: dict[str, list[float]] = {name: [] for name in calls}
+    for order in round_orders(list(calls), rounds, keep_first=False):
+        for name in order:
+            rates[name].append(calls_per_second(calls[name], per_round, 1, warmup=0))
+    return rates
+
+
+def round_ratios(rates: dict[str, list[float]], reference: str) -> dict[str, list[float]]:
+    """Each entry of ``interleaved_rates``' answer over ``reference``'s, round by round."""
+    return {
+        name: [a / b for a, b in zip(values, rates[reference], strict=True)]
+        for name, values in rates.items()
+    }
 
 
 def rate(count: int, seconds: float) -> float:

@@ -1,9 +1,10 @@
 """Timing update variants, each in its own process, and TorchRL's own parts to swap in.
 
-torch.compile keeps its graphs on the code it compiles, which every ``TD3Loss`` shares, so in
-one process a second compiled variant could run the first one's graphs: a script built on
-``variant_main`` (``scripts/whole_step_update.py``) times each variant in a fresh process,
-one after the other. ``use_torchrl_actor_loss`` and ``use_torchrl_soft_update`` give an
+torch.compile keeps its graphs on the code it compiles, so in one process a second compiled
+variant that is not compiled by ``compile_loss`` (which gives each loss code of its own)
+could run the first one's graphs: a script built on ``variant_main``
+(``scripts/whole_step_update.py``) times each variant in a fresh process, one after the
+other. ``use_torchrl_actor_loss`` and ``use_torchrl_soft_update`` give an
 agent TorchRL's own parts in place of walker_rl's (the tests compare the two).
 """
 
@@ -27,9 +28,11 @@ from walker_rl.bench import SMOKE_TEST
 from walker_rl.bench.measure import (
     BenchSettings,
     calls_per_second,
+    interleaved_rates,
     pipeline_update,
     plain_update,
     round_orders,
+    round_ratios,
 )
 from walker_rl.bench.plain_td3 import PlainTD3
 from walker_rl.compiling import compile_loss
@@ -112,6 +115,60 @@ def variant_main(
     print("|---|---|---|")
     for name, value in rates.items():
         print(f"| {name} | {value:.0f} | {value / rates[first]:.2f}x |")
+    if args.quick:
+        print(SMOKE_TEST)
+
+
+def interleaved_parser(description: str) -> argparse.ArgumentParser:
+    """The options of a script that times update variants interleaved in one process:
+    ``--rounds``, ``--updates``, ``--threads``, ``--layer-norm``, ``--quick``."""
+    parser = argparse.ArgumentParser(
+        description=description, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--rounds", type=int, default=20, help="timed rounds, each variant once")
+    parser.add_argument("--updates", type=int, default=100, help="updates per variant per round")
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--layer-norm", action="store_true", help="LayerNorm in the critics")
+    parser.add_argument("--quick", action="store_true", help="a smoke test, not a measurement")
+    return parser
+
+
+def interleaved_settings(args: argparse.Namespace) -> tuple[str, BenchSettings]:
+    """The compiler backend and settings ``interleaved_parser``'s ``args`` ask for; sets the
+    thread count. ``--quick``: one round of a few updates, with aot_eager for inductor."""
+    if args.quick:
+        args.rounds, args.updates = 1, QUICK_UPDATES
+        print(SMOKE_TEST, flush=True)
+    torch.set_num_threads(args.threads)
+    backend = "aot_eager" if args.quick else "inductor"
+    return backend, BenchSettings(critic_layer_norm=args.layer_norm)
+
+
+def warm_up(updates: dict[str, Callable[[], object]], calls: int = 20) -> None:
+    """Calls each update ``calls`` times, untimed: compiled losses compile here."""
+    for update in updates.values():
+        for _ in range(calls):
+            update()
+
+
+def print_interleaved_rates(
+    updates: dict[str, Callable[[], object]], reference: str, args: argparse.Namespace
+) -> None:
+    """Times ``updates`` interleaved (``interleaved_rates``; a recompile raises) and prints
+    each one's median rate and its ratios to ``reference``, round by round, as a table."""
+    with no_recompiles("a compiled variant"):
+        rates = interleaved_rates(updates, args.rounds, args.updates)
+    critics = "LayerNorm critics" if args.layer_norm else "critics without LayerNorm"
+    print(
+        f"| update, batch 100, {critics}, {args.threads} thread(s) | updates/s (median of "
+        f"{args.rounds} rounds) | vs reference, round by round: median [min, max] |"
+    )
+    print("|---|---|---|")
+    for name, ratios in round_ratios(rates, reference).items():
+        print(
+            f"| {name} | {statistics.median(rates[name]):.0f} | {statistics.median(ratios):.3f} "
+            f"[{min(ratios):.3f}, {max(ratios):.3f}] |"
+        )
     if args.quick:
         print(SMOKE_TEST)
 
