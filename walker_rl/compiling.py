@@ -122,11 +122,11 @@ def keep_tensor_and_state_guards(entries: list) -> list[bool]:
     It drops the guards on Python objects: which modules, tensordicts and functions a graph
     went through, their ids, types and plain attributes (``noise_clip``, ``gamma``, ...).
     Tracing TD3's losses through TorchRL and tensordict leaves about a thousand of those per
-    graph, and checking them on every call costs the compiled update about a tenth of its
-    time (docs/benchmarks.md). They can be dropped only where none of those objects changes
-    after the first call, which ``compile_loss`` makes sure of by giving each loss its own
-    compile cache; what changes while training runs (parameters, ``policy_noise``) are
-    tensors changed in place, and a new batch size is a new shape.
+    graph; not checking them on every call made the compiled update about 5% faster
+    (``scripts/compile_guards.py``, docs/benchmarks.md). They can be dropped only where none
+    of those objects changes after the first call, which ``compile_loss`` makes sure of by
+    giving each loss its own compile cache; what changes while training runs (parameters,
+    ``policy_noise``) are tensors changed in place, and a new batch size is a new shape.
     """
     return [entry.guard_type in TENSOR_AND_STATE_GUARDS for entry in entries]
 
