@@ -47,7 +47,8 @@ def parse_overrides(overrides: Sequence[str]) -> dict[str, Any]:
     return parsed
 
 
-def _lookup(config: dict[str, Any], key: str) -> Any:
+def lookup(config: dict[str, Any], key: str) -> Any:
+    """``config``'s value at dotted ``key``; ``KeyError`` (the class) where it has none."""
     node: Any = config
     for part in key.split("."):
         if not isinstance(node, dict) or part not in node:
@@ -56,7 +57,8 @@ def _lookup(config: dict[str, Any], key: str) -> Any:
     return node
 
 
-def _assign(config: dict[str, Any], key: str, value: Any) -> None:
+def assign(config: dict[str, Any], key: str, value: Any) -> None:
+    """Sets dotted ``key`` of ``config`` (its parents must exist) to ``value``."""
     *parents, leaf = key.split(".")
     node = config
     for part in parents:
@@ -77,9 +79,9 @@ def resume_run(run_dir: str | Path, overrides: Sequence[str]) -> tuple[TrainConf
     saved = state["config"]
     for key, value in parse_overrides(overrides).items():
         if key in MAY_CHANGE:
-            _assign(saved, key, value)
+            assign(saved, key, value)
             continue
-        own = _lookup(saved, key)
+        own = lookup(saved, key)
         if own != value:
             raise ConfigError(
                 f"resume={run_dir}: {key}={value} differs from the run's own "
