@@ -138,7 +138,12 @@ def test_eval_py_says_why_a_checkpoint_is_unusable(content, cause, tmp_path):
 
 def test_a_run_prints_no_torchrl_info_lines_unless_asked(tmp_path):
     env = {k: v for k, v in os.environ.items() if k != "RL_LOGGING_LEVEL"}
-    tiny = [*TINY, "total_frames=100", "checkpoint.best_eval_episodes=0"]
+    tiny = [
+        *TINY,
+        "total_frames=100",
+        "checkpoint.best_eval_episodes=0",
+        "schedule.walking_lr=null",
+    ]
     quiet = run_train(*tiny, run_dir=tmp_path / "quiet", env=env)
     assert "[torchrl][INFO]" not in quiet.stdout + quiet.stderr
     asked = run_train(*tiny, run_dir=tmp_path / "asked", env={**env, "RL_LOGGING_LEVEL": "INFO"})

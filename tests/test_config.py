@@ -106,15 +106,17 @@ PROTOCOL_KEYS = (
 
 @pytest.mark.parametrize(
     ("folder", "seed"),
-    [("walker_tau_per_frame", seed) for seed in range(5)],
+    [("walker_walking_lr", seed) for seed in range(5)],
 )
 def test_the_runs_behind_the_readme_ran_the_default(folder, seed):
     """README's first lines quote these runs: each run's config.yaml is what ``python
-    train.py`` composes now, with only the protocol's keys added."""
+    train.py`` composes now, with only the protocol's keys added (``progress``, the progress
+    bar, either way)."""
     run_config = ROOT / "results" / folder / f"seed{seed}" / "config.yaml"
     recorded = OmegaConf.to_container(OmegaConf.load(run_config), resolve=True)
     overrides = [key.format(seed=seed) for key in PROTOCOL_KEYS]
     composed = dataclasses.asdict(compose_train_config(overrides))
+    recorded.pop("progress"), composed.pop("progress")
     for (group, key), off in ADDED_SINCE.items():
         if key not in recorded[group]:  # a run older than the key ran with it off
             assert composed[group].pop(key) == off, f"{group}.{key}"

@@ -30,7 +30,8 @@ from walker_rl.selection import (
 )
 from walker_rl.training import train
 
-RUN = [*TINY, "total_frames=600", "frames_per_batch=1"]
+# the default's walking cap needs scoring rounds; off, so runs with and without them compare
+RUN = [*TINY, "total_frames=600", "frames_per_batch=1", "schedule.walking_lr=null"]
 EPISODES = 3  # selection episodes per score in these tests
 
 

@@ -255,7 +255,8 @@ class ScheduleConfig:
     # schedule says. None: off. Needs checkpoint.best_eval_episodes > 0.
     walking_sigma_a: float | None = None
     # The same for the learning rate (actor and critics): after that round, lr stays at or
-    # below walking_lr, so the updates change a walking actor less. None: off.
+    # below walking_lr, so the updates change a walking actor less. None: off here and in the
+    # paper's schedules; conf/schedule/walker.yaml, python train.py's default, sets 0.0001.
     walking_lr: float | None = None
     walking_return: float = 300.0  # the return of every episode that counts as walking
 
