@@ -134,6 +134,23 @@ ADDED_SINCE = {
 }
 
 
+@pytest.mark.parametrize(
+    ("overrides", "walking_lr"),
+    [
+        ([], 0.0001),
+        (["env=hardcore"], 0.0001),
+        (["agent=fork"], 0.0001),
+        (["schedule.walking_lr=null"], None),
+        (["env=hardcore", "schedule=cosine"], None),
+        (["experiment=paper_normal"], None),
+        (["experiment=paper_hardcore"], None),
+        (["experiment=baseline"], None),
+    ],
+)
+def test_only_the_walker_schedule_caps_the_learning_rate_once_best_pt_walks(overrides, walking_lr):
+    assert compose_train_config(overrides).schedule.walking_lr == walking_lr
+
+
 def test_baseline_is_the_papers_initial_hyperparameters():
     cfg = compose_train_config(["experiment=baseline"])
     a = cfg.agent
