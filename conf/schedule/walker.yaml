@@ -4,7 +4,7 @@
 # size held at agent.batch_size (100): the learner takes more updates rather than larger ones.
 # Once best.pt's actor has walked a whole scoring round, the learning rate stays at or below
 # walking_lr: on five paired seeds that reached a 10-episode average of 300 at a median of 94
-# episodes against at most 116 without it (docs/results.md). schedule.walking_lr=null turns it off.
+# episodes against at least 116 without it (docs/results.md). schedule.walking_lr=null turns it off.
 defaults:
   - paper@schedule
   - override /learner: walker
