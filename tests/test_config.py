@@ -116,7 +116,8 @@ def test_the_runs_behind_the_readme_ran_the_default(folder, seed):
     recorded = OmegaConf.to_container(OmegaConf.load(run_config), resolve=True)
     overrides = [key.format(seed=seed) for key in PROTOCOL_KEYS]
     composed = dataclasses.asdict(compose_train_config(overrides))
-    recorded.pop("progress"), composed.pop("progress")
+    for config in (recorded, composed):
+        config.pop("progress")
     for (group, key), off in ADDED_SINCE.items():
         if key not in recorded[group]:  # a run older than the key ran with it off
             assert composed[group].pop(key) == off, f"{group}.{key}"

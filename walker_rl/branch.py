@@ -88,7 +88,7 @@ def branch_run(source: str | Path, target: str | Path, overrides: Sequence[str])
         raise ConfigError("no key=value given: a branch changes at least one setting")
     state = load_checkpoint(last)
     _check_keys(changes, state["config"], state["summary"].get("walking_episode"))
-    _changed_config(state["config"], changes)  # every value checked before anything is written
+    changed = _changed_config(state["config"], changes)  # checked before anything is written
     record = {
         "source": str(source.resolve()),
         "episode": state["summary"]["episodes"],
@@ -97,12 +97,11 @@ def branch_run(source: str | Path, target: str | Path, overrides: Sequence[str])
     }
 
     shutil.copytree(source, target, dirs_exist_ok=True, ignore=_not_copied(source))
-    for name in ("last.pt", "best.pt"):
-        checkpoint = target / "checkpoints" / name
-        if checkpoint.is_file():
-            saved = load_checkpoint(checkpoint)
-            saved["config"] = _changed_config(saved["config"], changes)
-            save_checkpoint(checkpoint, saved)
+    save_checkpoint(target / "checkpoints" / "last.pt", {**state, "config": changed})
+    best = target / "checkpoints" / "best.pt"
+    if best.is_file():
+        saved = load_checkpoint(best)
+        save_checkpoint(best, {**saved, "config": _changed_config(saved["config"], changes)})
     config_yaml = target / "config.yaml"
     if config_yaml.is_file():
         recorded = yaml.safe_load(config_yaml.read_text())
