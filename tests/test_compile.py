@@ -36,6 +36,7 @@ def normal_env():
 
 @pytest.fixture(scope="module")
 def buffer(normal_env):
+    torch.manual_seed(0)  # the same transitions whichever tests ran before
     agent = TD3Agent(24, normal_env.action_spec, HP)
     with torch.no_grad():
         rollout = normal_env.rollout(400, agent.exploration_policy, break_when_any_done=False)
@@ -88,6 +89,11 @@ def test_each_compiled_agent_runs_its_own_graphs(normal_env, buffer, backend):
     # TorchRL wraps every loss method in one function, on whose code torch.compile would keep
     # every agent's graphs; noise_clip is a Python float a graph bakes in, and compile_loss
     # keeps no guard on it: only each loss's own code keeps the agents apart
+    torch.manual_seed(0)
+    batch = buffer.sample(64)
+    # without rewards the critic loss is all target critic, through which the clip acts; a fall's
+    # -100 would leave the clip's effect near float rounding
+    batch["next", "reward"].zero_()
     clips = {0.5: None, 0.01: None}
     for clip in clips:
         hp = AgentConfig(hidden_sizes=[32, 32], sigma_t=1.0, noise_clip=clip)
@@ -95,7 +101,6 @@ def test_each_compiled_agent_runs_its_own_graphs(normal_env, buffer, backend):
         eager = TD3Agent(24, normal_env.action_spec, hp)
         torch.manual_seed(0)
         compiled = TD3Agent(24, normal_env.action_spec, hp, compile=True, compile_backend=backend)
-        batch = buffer.sample(64)
         with torch._inductor.config.patch(fallback_random=True):
             losses = []
             for agent in (eager, compiled):
@@ -103,7 +108,9 @@ def test_each_compiled_agent_runs_its_own_graphs(normal_env, buffer, backend):
                 losses.append(agent.update(batch.clone())["loss_qvalue"])
         torch.testing.assert_close(losses[1], losses[0], rtol=1e-5, atol=1e-6)
         clips[clip] = losses[0]
-    assert not torch.equal(*clips.values())  # the clip matters to this loss
+    # the clip matters to this loss far beyond the tolerance between eager and compiled
+    wide, narrow = clips.values()
+    assert not torch.allclose(wide, narrow, rtol=1e-3, atol=0)
 
 
 @pytest.mark.parametrize("backend", COMPILE_BACKENDS)
