@@ -13,7 +13,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from walker_rl.cli import exit_on_bad_command_line, quiet_library_logs
+from walker_rl.cli import exit_on_bad_command_line, output_dir_error, quiet_library_logs
 from walker_rl.config import ConfigError, TrainConfig, load_train_config, register_defaults
 
 register_defaults()
@@ -68,10 +68,10 @@ def main(cfg: DictConfig) -> float | None:
     hydra_config = HydraConfig.get()
     run_dir = hydra_config.runtime.output_dir
     try:
-        config = load_train_config(OmegaConf.to_container(cfg, resolve=True))
-        if config.resume:
-            config, checkpoint = resume_run(config.resume, hydra_config.overrides.task)
+        if cfg.resume:  # the run's own config, not this composition's defaults, is checked
+            config, checkpoint = resume_run(str(cfg.resume), hydra_config.overrides.task)
         else:
+            config = load_train_config(OmegaConf.to_container(cfg, resolve=True))
             checkpoint = None
             refuse_existing_run(run_dir)
     except (ConfigError, CheckpointError) as error:
@@ -97,7 +97,9 @@ def main(cfg: DictConfig) -> float | None:
 
 
 if __name__ == "__main__":
-    exit_on_bad_command_line(Path(__file__).resolve().parent.joinpath("conf"), TrainConfig)
+    exit_on_bad_command_line(
+        Path(__file__).resolve().parent.joinpath("conf"), TrainConfig, also=output_dir_error
+    )
     quiet_library_logs()
     try:
         main()

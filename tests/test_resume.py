@@ -78,19 +78,37 @@ def test_a_run_with_colored_noise_resumes_to_the_same_episodes(tmp_path):
         assert torch.equal(value, b["agent"]["loss"][key]), key
 
 
+def files_of(directory: Path) -> dict[str, bytes]:
+    """Every file under ``directory`` and its bytes."""
+    return {
+        str(f.relative_to(directory)): f.read_bytes() for f in directory.rglob("*") if f.is_file()
+    }
+
+
 @pytest.mark.parametrize(
-    "override,message",
+    "overrides,message",
     [
-        ("agent.lr=0.1", "agent.lr=0.1 differs"),
-        ("env=hardcore", "env=hardcore differs"),
-        ("total_episodes=1", "already has"),
+        (["agent.lr=0.1"], "agent.lr=0.1 differs"),
+        (["env=hardcore"], "env=hardcore: a config group cannot be chosen on resume"),
+        (["total_episodes=1"], "already has"),
+        # the default schedule caps lr once best.pt walks a round: scoring steers training
+        (["checkpoint.best_eval_episodes=5", "total_episodes=2"], "scoring decides what is"),
+        (["target_avg10=-1000", "total_episodes=5"], "has reached target_avg10=-1000"),
+        (["-m", "total_episodes=2"], "not in a multirun"),
+        (["hydra.run.dir={other}", "total_episodes=2"], "continues in its own directory"),
     ],
 )
-def test_resume_refuses_a_different_run(override, message, tmp_path):
-    run_train(*TINY, "total_episodes=1", "total_frames=5000", run_dir=tmp_path)
-    before = (tmp_path / "episodes.csv").read_text()
+def test_resume_refuses_a_different_run(overrides, message, tmp_path):
+    run_dir, other = tmp_path / "run", tmp_path / "other"
+    run_train(*TINY, "total_episodes=1", "total_frames=5000", run_dir=run_dir)
+    before = files_of(run_dir)
     result = subprocess.run(
-        [sys.executable, "train.py", f"resume={tmp_path}", override],
+        [
+            sys.executable,
+            "train.py",
+            f"resume={run_dir}",
+            *(o.format(other=other) for o in overrides),
+        ],
         cwd=ROOT,
         capture_output=True,
         text=True,
@@ -98,7 +116,18 @@ def test_resume_refuses_a_different_run(override, message, tmp_path):
     )
     assert result.returncode == 2 and message in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
-    assert (tmp_path / "episodes.csv").read_text() == before
+    after = files_of(run_dir)
+    assert {name: after.get(name) for name in before} == before and not other.exists()
+    assert all(name.startswith(".hydra-resume-") for name in after.keys() - before.keys())
+
+
+def test_resume_reads_values_as_hydra_does(tmp_path):
+    run_train(*TINY, "total_episodes=1", "total_frames=5000", run_dir=tmp_path)
+    lr = load_checkpoint(tmp_path / "checkpoints" / "last.pt")["config"]["agent"]["lr"]
+    # the run's own learning rate in exponent notation, which YAML 1.1 reads as a string
+    result = resume_train(tmp_path, f"agent.lr={lr:.17e}", "total_episodes=2")
+    assert result.returncode == 0, result.stderr
+    assert [row["episode"] for row in episodes(tmp_path)] == ["1", "2"]
 
 
 def test_resume_of_a_missing_directory_is_refused(tmp_path):
@@ -114,10 +143,24 @@ def test_resume_of_a_missing_directory_is_refused(tmp_path):
 
 def test_a_new_run_refuses_to_clobber_an_old_one(tmp_path):
     run_train(*TINY, "total_episodes=1", "total_frames=5000", run_dir=tmp_path)
-    before = (tmp_path / "episodes.csv").read_text()
-    result = run_train(*TINY, run_dir=tmp_path, check=False)
+    before = files_of(tmp_path)
+    result = run_train(*TINY, "seed=1", run_dir=tmp_path, check=False)
     assert result.returncode == 2 and "already holds a run" in result.stderr
-    assert (tmp_path / "episodes.csv").read_text() == before
+    assert files_of(tmp_path) == before  # Hydra's .hydra/ files too
+
+
+def test_a_sweep_refuses_a_directory_that_holds_runs(tmp_path):
+    run_train(*TINY, "total_episodes=1", run_dir=tmp_path / "0")
+    before = files_of(tmp_path)
+    result = subprocess.run(
+        [sys.executable, "train.py", "-m", *TINY, "seed=0,1", f"hydra.sweep.dir={tmp_path}"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 2 and "already holds runs" in result.stderr
+    assert files_of(tmp_path) == before
 
 
 def start_run_past_two_episodes(run_dir):
@@ -130,7 +173,10 @@ def start_run_past_two_episodes(run_dir):
         text=True,
     )
     deadline = time.time() + 120
-    while time.time() < deadline and len(episodes_or_empty(run_dir)) < 2:
+    while len(episodes_or_empty(run_dir)) < 2:
+        if time.time() > deadline or process.poll() is not None:
+            process.kill()
+            raise AssertionError(f"{run_dir}: no two episodes logged within 120 s")
         time.sleep(0.5)
     return process
 

@@ -1,7 +1,8 @@
 """Checks of a ``train.py``/``eval.py`` command line that Hydra would otherwise report in
 several lines of its own: an unknown key, an unknown config-group option and an output
-directory that cannot be written. Each problem is one line naming the key, the value and
-what is allowed.
+directory that cannot be written, and (``output_dir_error``, for ``train.py``) an output
+directory that Hydra's own files would write over. Each problem is one line naming the key,
+the value and what is allowed.
 Also ``quiet_library_logs``, which keeps TorchRL's INFO lines out of a run's output.
 """
 
@@ -11,10 +12,11 @@ import logging
 import os
 import sys
 import tempfile
-from collections.abc import Collection, Sequence
+from collections.abc import Callable, Collection, Sequence
 from pathlib import Path
 
 from walker_rl.config import unknown_key_error
+from walker_rl.resume import existing_run_error, holds_run
 
 # keys whose value is a directory the run writes into
 OUTPUT_DIR_KEYS = ("hydra.run.dir", "hydra.sweep.dir", "resume")
@@ -101,9 +103,42 @@ def command_line_error(
         reason = _unwritable(Path(value))
         if reason:
             return f"{key}={value}: cannot write there ({reason})"
-    if not any(given.get(k) for k in OUTPUT_DIR_KEYS[:2]) and not os.access(".", os.W_OK):
+    chosen = any(given.get(k) not in (None, "", "null") for k in OUTPUT_DIR_KEYS)
+    if not chosen and not os.access(".", os.W_OK):
         return f"the working directory {os.getcwd()} is not writable; give hydra.run.dir=DIR"
     return None
+
+
+def output_dir_error(argv: Sequence[str]) -> str | None:
+    """What is wrong with where a ``train.py`` command line would write, or None.
+
+    Checked before Hydra starts, since Hydra writes its own files (``.hydra/``) into the run
+    directory before ``train.py`` can look: a new run into a directory that holds a run, a
+    sweep into one that holds runs, a resume into another directory than the run's own or
+    inside a multirun (whose jobs write into the sweep's directories).
+    """
+    given = dict(_overrides(argv))
+    multirun = any(arg in ("-m", "--multirun") for arg in argv)
+    resume = given.get("resume")
+    run_dir, sweep_dir = given.get("hydra.run.dir"), given.get("hydra.sweep.dir")
+    if resume not in (None, "", "null"):
+        if multirun:
+            return f"resume={resume}: a run is resumed on its own, not in a multirun (-m)"
+        if run_dir and Path(run_dir).resolve() != Path(resume).resolve():
+            return (
+                f"hydra.run.dir={run_dir}: a resumed run continues in its own directory "
+                f"(resume={resume}); leave hydra.run.dir out"
+            )
+        return None
+    if not multirun and run_dir and "$" not in run_dir and holds_run(run_dir):
+        return existing_run_error(run_dir)
+    if multirun and sweep_dir and "$" not in sweep_dir and _holds_runs(Path(sweep_dir)):
+        return f"hydra.sweep.dir={sweep_dir}: already holds runs; choose another directory"
+    return None
+
+
+def _holds_runs(sweep_dir: Path) -> bool:
+    return sweep_dir.is_dir() and any(holds_run(job) for job in sweep_dir.iterdir())
 
 
 def quiet_library_logs() -> None:
@@ -119,10 +154,16 @@ def quiet_library_logs() -> None:
 
 
 def exit_on_bad_command_line(
-    conf_dir: Path, config: type | None = None, argv: Sequence[str] | None = None
+    conf_dir: Path,
+    config: type | None = None,
+    argv: Sequence[str] | None = None,
+    also: Callable[[Sequence[str]], str | None] | None = None,
 ) -> None:
-    """Prints ``error: ...`` and exits 2 when ``argv`` has a problem Hydra would report."""
-    error = command_line_error(sys.argv[1:] if argv is None else argv, conf_dir, config)
+    """Prints ``error: ...`` and exits 2 when ``argv`` has a problem Hydra would report, or
+    one that the entry point's own check ``also`` (e.g. ``output_dir_error``) finds."""
+    argv = sys.argv[1:] if argv is None else argv
+    # ``also`` first: command_line_error creates the output directories it checks
+    error = (also(argv) if also else None) or command_line_error(argv, conf_dir, config)
     if error:
         print(f"error: {error}", file=sys.stderr)
         sys.exit(2)

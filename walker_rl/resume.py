@@ -11,15 +11,18 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import yaml
+import torch
+from hydra.core.override_parser.overrides_parser import OverridesParser
 
 from walker_rl.buffer_dump import refuse_code_in_dumps
 from walker_rl.checkpoint import load_checkpoint
 from walker_rl.config import ConfigError, TrainConfig, load_train_config
+from walker_rl.run_log import EpisodeTracker
 
 # What may be given anew on resume: the run's length, and settings that leave the algorithm as
 # it is (threads and compiling can change float rounding, not what is computed; scoring
-# best.pt's candidates leaves training's random draws alone).
+# best.pt's candidates leaves training's random draws alone, and changes training only where
+# the schedule caps values once best.pt walks, where resume_run refuses it).
 MAY_CHANGE = (
     "total_frames",
     "total_episodes",
@@ -34,16 +37,24 @@ MAY_CHANGE = (
     "checkpoint.best_eval_episodes",
     "logger.update_every",
 )
+SCORING_KEY = "checkpoint.best_eval_episodes"
 
 
 def parse_overrides(overrides: Sequence[str]) -> dict[str, Any]:
-    """``["a.b=1", "+c=x"]`` -> ``{"a.b": 1, "c": "x"}``, Hydra's own keys and resume dropped."""
+    """``["a.b=1", "+c=x"]`` -> ``{"a.b": 1, "c": "x"}``, Hydra's own keys and resume dropped.
+
+    Values are read as Hydra reads them (``3e-4`` is a float, ``null`` is None).
+
+    Examples:
+        >>> parse_overrides(["agent.lr=3e-4", "+c=x", "hydra.run.dir=out", "resume=out"])
+        {'agent.lr': 0.0003, 'c': 'x'}
+    """
     parsed = {}
-    for override in overrides:
-        key, _, value = override.lstrip("+~").partition("=")
+    for override in OverridesParser.create().parse_overrides(list(overrides)):
+        key = override.key_or_group
         if key.startswith("hydra.") or key in ("hydra", "resume"):
             continue
-        parsed[key] = yaml.safe_load(value) if value else None
+        parsed[key] = None if override.is_delete() else override.value()
     return parsed
 
 
@@ -75,13 +86,27 @@ def resume_run(run_dir: str | Path, overrides: Sequence[str]) -> tuple[TrainConf
     if not last.is_file():
         raise ConfigError(f"resume={run_dir}: no checkpoints/last.pt, nothing to resume")
     state = load_checkpoint(last)
+    cuda_states = len(state.get("rng", {}).get("cuda", []))
+    if cuda_states and torch.cuda.is_available() and cuda_states != torch.cuda.device_count():
+        raise ConfigError(
+            f"resume={run_dir}: the run's RNG state is for {cuda_states} CUDA device(s); "
+            f"this machine has {torch.cuda.device_count()}"
+        )
     refuse_code_in_dumps(run_dir / "checkpoints" / "buffer", state["progress"]["frames"])
     saved = state["config"]
+    scoring_change = None
     for key, value in parse_overrides(overrides).items():
+        own = lookup(saved, key)
         if key in MAY_CHANGE:
+            if key == SCORING_KEY and value != own:
+                scoring_change = f"{key}={value} differs from the run's own {key}={own}"
             assign(saved, key, value)
             continue
-        own = lookup(saved, key)
+        if isinstance(own, dict):
+            raise ConfigError(
+                f"resume={run_dir}: {key}={value}: a config group cannot be chosen on resume; "
+                "the run keeps its own"
+            )
         if own != value:
             raise ConfigError(
                 f"resume={run_dir}: {key}={value} differs from the run's own "
@@ -90,6 +115,12 @@ def resume_run(run_dir: str | Path, overrides: Sequence[str]) -> tuple[TrainConf
             )
     saved["resume"] = str(run_dir)
     config = load_train_config(saved)
+    if scoring_change and config.schedule.walking_ceilings():
+        raise ConfigError(
+            f"resume={run_dir}: {scoring_change}; its schedule caps "
+            f"{', '.join(config.schedule.walking_ceilings())} once best.pt walks, so the "
+            "scoring decides what is learned"
+        )
     frames, episodes = state["progress"]["frames"], state["summary"]["episodes"]
     if frames >= config.total_frames or (
         config.total_episodes is not None and episodes >= config.total_episodes
@@ -98,14 +129,31 @@ def resume_run(run_dir: str | Path, overrides: Sequence[str]) -> tuple[TrainConf
             f"resume={run_dir}: the run already has {frames} frames and {episodes} episodes; "
             "give a larger total_frames or total_episodes to extend it"
         )
+    tracker = EpisodeTracker()
+    tracker.extend(state["progress"]["recent_returns"])
+    if config.target_avg10 is not None and tracker.avg10 >= config.target_avg10:
+        raise ConfigError(
+            f"resume={run_dir}: the run's 10-episode average {tracker.avg10:.1f} has reached "
+            f"target_avg10={config.target_avg10:g}; give target_avg10=null or a higher value "
+            "to extend it"
+        )
     return config, state
+
+
+def holds_run(run_dir: str | Path) -> bool:
+    """Whether ``run_dir`` holds a run already: its log or its checkpoint."""
+    files = (Path(run_dir) / "episodes.csv", Path(run_dir) / "checkpoints" / "last.pt")
+    return any(file.exists() or file.is_symlink() for file in files)
+
+
+def existing_run_error(run_dir: str | Path) -> str:
+    return (
+        f"hydra.run.dir={run_dir}: already holds a run; continue it with resume={run_dir} "
+        "or choose another directory"
+    )
 
 
 def refuse_existing_run(run_dir: str | Path) -> None:
     """A new run never writes over an old one: its directory must not hold a run yet."""
-    run_dir = Path(run_dir)
-    if (run_dir / "episodes.csv").exists() or (run_dir / "checkpoints" / "last.pt").exists():
-        raise ConfigError(
-            f"hydra.run.dir={run_dir}: already holds a run; continue it with resume={run_dir} "
-            "or choose another directory"
-        )
+    if holds_run(run_dir):
+        raise ConfigError(existing_run_error(run_dir))
