@@ -38,4 +38,8 @@ def main(cfg: DictConfig) -> float:
 if __name__ == "__main__":
     exit_on_bad_command_line(Path(__file__).resolve().parent.joinpath("conf", "eval"), EvalConfig)
     quiet_library_logs()
-    main()
+    try:
+        main()
+    except KeyboardInterrupt:  # nothing is written until every episode has been played
+        print("error: interrupted", file=sys.stderr)
+        sys.exit(130)

@@ -17,6 +17,7 @@ def fill(buffer, start: int, count: int) -> None:
 
 
 def age_rank_frequencies(buffer, newest_item: int, n: int) -> torch.Tensor:
+    torch.manual_seed(0)  # the 4-standard-error checks then pass or fail whatever ran before
     items = buffer.sample(DRAWS)["i"]
     ranks = n - (newest_item - items)  # newest item has rank n, the oldest stored rank 1
     assert ranks.min() >= 1 and ranks.max() <= n

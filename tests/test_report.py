@@ -1,11 +1,13 @@
 """The variant table: medians, IQM with a bootstrap interval, censored runs, best.pt scores."""
 
+import json
 import shutil
 
 import pytest
+import yaml
 from conftest import ROOT
 
-from walker_rl.plot import find_runs
+from walker_rl.plot import _reached_target, find_runs
 from walker_rl.report import (
     bootstrap_interval,
     interquartile_mean,
@@ -115,3 +117,20 @@ def test_every_must_be_positive(every, capsys):
         main(["--every", every, str(CONTROL)])
     assert stop.value.code == 2
     assert f"--every {every}: must be an integer >= 1" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "target,status,best,reached",
+    [
+        (250, "finished", 251.0, True),  # stopped at a target other than 300
+        (300, "finished", 251.0, False),  # finished for another reason (its length)
+        (None, "finished", 320.0, False),  # no target: it ran its length
+        (250, "interrupted", 251.0, False),
+    ],
+)
+def test_a_run_holds_its_last_average_only_when_it_stopped_at_its_own_target(
+    target, status, best, reached, tmp_path
+):
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump({"target_avg10": target}))
+    (tmp_path / "summary.json").write_text(json.dumps({"status": status, "best_avg10": best}))
+    assert _reached_target(tmp_path) is reached

@@ -240,6 +240,7 @@ class Bookkeeping:
             if kept:
                 summary.best_score, summary.best_episode = self.selector.best_score, n
                 self.cap_once_walking(n)
+            if kept and parameters_finite(self.agent):  # else the next update's check stops it
                 save_checkpoint(
                     self.checkpoints / "best.pt", self.checkpoint_state(frames, update_credit)
                 )
@@ -273,7 +274,7 @@ class Bookkeeping:
 
     def save_last(self, n: int, frames: int, update_credit: float) -> None:
         """``last.pt`` every ``checkpoint.every_episodes`` episodes."""
-        if n % self.cfg.checkpoint.every_episodes == 0:
+        if n % self.cfg.checkpoint.every_episodes == 0 and parameters_finite(self.agent):
             save_checkpoint(
                 self.checkpoints / "last.pt", self.checkpoint_state(frames, update_credit)
             )

@@ -30,7 +30,7 @@ class CpuBackwardPass(CustomGraphPass):
         recompute_relu_masks: mark every ReLU mask ``relu(x) <= 0`` for recompute in the
             backward. Otherwise the partitioner saves the mask as a bool tensor (1 byte per
             element rather than the float output's 4), and inductor's vectorised CPU code
-            stores bool tensors about 20x slower than float ones (``scripts/inductor_masks.py``).
+            stores bool tensors far slower than float ones.
             This changes where values are computed, not what they are.
         gradients_in_parameter_layout: compute a batched weight gradient ``(A @ B)^T`` as
             ``B^T @ A^T``. Traced as written, the gradient of a vmapped linear layer's weight is

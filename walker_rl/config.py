@@ -467,7 +467,7 @@ def check_device(device: str) -> None:
         if not torch.cuda.is_available():
             raise ConfigError(f"device={device}: CUDA is not available here; use auto or cpu")
         index = device.partition(":")[2]
-        if index and (not index.isdigit() or int(index) >= torch.cuda.device_count()):
+        if device != "cuda" and (not index.isdigit() or int(index) >= torch.cuda.device_count()):
             raise ConfigError(
                 f"device={device}: no such GPU; have {torch.cuda.device_count()} (cuda:0..)"
             )

@@ -182,14 +182,20 @@ def evaluate(config: EvalConfig, output_dir: str | Path) -> dict[str, Any]:
     output_dir.mkdir(parents=True, exist_ok=True)
     checkpoint = resolve_checkpoint(config.checkpoint)
     state = load_checkpoint(checkpoint, map_location=resolve_device(config.device))
-    actor = actor_from_checkpoint(state, resolve_device(config.device))
-    terrain = config.env or state["config"]["env"]["terrain"]
+    try:
+        actor = actor_from_checkpoint(state, resolve_device(config.device))
+        trained_on = state["config"]["env"]["terrain"]
+    except CheckpointError as error:
+        raise CheckpointError(f"{checkpoint}: {error}") from None
+    except (KeyError, TypeError) as error:
+        raise CheckpointError(f"{checkpoint}: no terrain recorded ({error!r})") from None
+    terrain = config.env or trained_on
     seeds = [config.seed + i for i in range(config.episodes)]
     record = min(config.video_episodes, config.episodes) if config.video else 0
     results, videos = run_episodes(actor, terrain, seeds, record=record, max_steps=config.max_steps)
     summary = {
         "checkpoint": str(checkpoint),
-        "trained_on": state["config"]["env"]["terrain"],
+        "trained_on": trained_on,
         "terrain": terrain,
         "seeds": [seeds[0], seeds[-1]],
         "max_steps": config.max_steps,

@@ -10,7 +10,8 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.data import TensorSpec
 from torchrl.envs.utils import ExplorationType, exploration_type
 
-# BipedalWalker's longer time limit (hardcore; normal stops at 1600): one sequence per episode
+# one sequence per episode, longer than any: BipedalWalker-v3 stops at 1600 steps on both
+# terrains (2000, hardcore's old limit, is kept so that colored-noise runs replay)
 EPISODE_STEPS = 2000
 
 

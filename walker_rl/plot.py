@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from walker_rl.run_log import SOLVED_RETURN, read_episodes
 
@@ -42,11 +43,14 @@ def _curves(run: Path) -> tuple[np.ndarray, np.ndarray]:
 
 def _reached_target(run: Path) -> bool:
     """Whether the run stopped because its 10-episode average reached ``target_avg10``."""
-    summary = run / "summary.json"
-    if not summary.is_file():
+    summary, config = run / "summary.json", run / "config.yaml"
+    if not summary.is_file() or not config.is_file():
         return False
     data = json.loads(summary.read_text())
-    return data.get("status") == "finished" and data.get("first_episode_avg10_300") is not None
+    target = (yaml.safe_load(config.read_text()) or {}).get("target_avg10")
+    best = data.get("best_avg10")
+    finished = data.get("status") == "finished"
+    return finished and target is not None and best is not None and best >= target
 
 
 def plot_runs(groups: dict[str, list[Path]], output: str | Path, title: str | None = None) -> Path:

@@ -66,7 +66,7 @@ class Summary:
 
 @dataclass
 class EpisodeTracker:
-    """Running averages and the best/first-300 bookkeeping over finished episodes."""
+    """Running 10- and 100-episode averages of finished episodes' raw returns."""
 
     last10: deque = field(default_factory=lambda: deque(maxlen=10))
     last100: deque = field(default_factory=lambda: deque(maxlen=100))
