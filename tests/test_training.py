@@ -39,8 +39,8 @@ def check_run_dir(run_dir, terrain):
     assert float(rows[-1]["avg10"]) == pytest.approx(
         sum(returns[-10:]) / len(returns[-10:]), abs=1e-3
     )
-    # a fall ends the episode early with -100, and is what `fell` reports
-    assert all(int(r["fell"]) == (int(r["length"]) < 1600) for r in rows if r["fell"] == "1")
+    # no episode of 400 frames ends at the time limit or at the far end: each is a fall
+    assert rows and all(r["fell"] == "1" and int(r["length"]) < 1600 for r in rows)
 
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["episodes"] == len(rows) and summary["frames"] == 400

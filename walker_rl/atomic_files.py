@@ -45,6 +45,14 @@ def replace_file(
 
 
 def _umask() -> int:
+    """The process's umask, read without setting it where Linux shows it (another thread
+    creating a file meanwhile would otherwise get mode 0o666)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except OSError:
+        pass
     mask = os.umask(0)
     os.umask(mask)
     return mask

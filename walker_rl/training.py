@@ -154,7 +154,7 @@ def train(
     )
     if resume is not None:
         set_rng_state(resume["rng"])
-    books = Bookkeeping(
+    bookkeeping = Bookkeeping(
         cfg, run_dir, env, agent, clip, buffer, schedule, summary, tracker, frames, resume
     )
 
@@ -164,7 +164,7 @@ def train(
                 transitions = batch.select(*STORED_KEYS)
                 buffer.extend(transitions)
                 frames += batch.numel()
-                books.stored(transitions)
+                bookkeeping.stored(transitions)
 
                 if len(buffer) >= max(cfg.agent.learning_starts, agent.batch_size):
                     update_credit += batch.numel() * agent.updates_per_frame
@@ -172,14 +172,14 @@ def train(
                         update_credit -= 1.0
                         sample = buffer.sample(agent.batch_size)
                         losses = agent.update(sample)
+                        check_finite(losses, summary.episodes + 1, frames)
                         if prioritized:
                             buffer.update_priority(sample["index"], sample["td_error"])
-                        check_finite(losses, summary.episodes + 1, frames)
-                        books.updated(losses)
+                        bookkeeping.updated(losses)
 
                 for episode in finished_episodes(batch, frames):
-                    books.episode_ended(episode, frames, update_credit)
-                books.batch_ended(frames)
+                    bookkeeping.episode_ended(episode, frames, update_credit)
+                bookkeeping.batch_ended(frames)
                 if on_batch is not None:
                     on_batch(frames)
                 if stop.signal is not None:
@@ -189,6 +189,6 @@ def train(
                     summary.status = "finished"
                     break
         finally:
-            books.run_ended(frames, update_credit)
+            bookkeeping.run_ended(frames, update_credit)
             collector.shutdown()
     return summary
