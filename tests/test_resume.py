@@ -640,6 +640,30 @@ def test_a_walking_cap_holds_after_a_walking_round_and_resume_keeps_it(
         assert min(values) > ceiling  # the linear schedule alone
 
 
+def test_a_training_episode_that_walks_caps_the_learning_rate_without_scoring(tmp_path):
+    """With schedule.walking_training_return, the first training episode returning that much
+    caps the learning rate from the next episode on, with no scoring rounds at all, and a
+    resume remembers the returns that came before it."""
+    reference = tmp_path / "reference"
+    run_train(*SMALL, "total_episodes=4", run_dir=reference)
+    returns = [float(r["return"]) for r in episodes(reference)]
+    threshold = max(returns)
+    walked = returns.index(threshold) + 1  # episodes up to it are the reference's
+    options = [
+        "schedule.walking_lr=5e-6",
+        f"schedule.walking_training_return={threshold}",
+        "checkpoint.best_eval_episodes=0",
+    ]
+    whole, split = whole_and_resumed(*SMALL, *options, tmp_path=tmp_path)
+    rows = episodes(whole)
+    assert [float(r["return"]) for r in rows[:walked]] == returns[:walked]
+    assert [r["lr"] for r in rows] == [r["lr"] for r in episodes(split)]
+    assert json.loads((whole / "summary.json").read_text())["walking_episode"] == walked
+    assert json.loads((split / "summary.json").read_text())["walking_episode"] == walked
+    lrs = [float(r["lr"]) for r in rows]
+    assert min(lrs[:walked]) > 5e-6 and lrs[walked:] == pytest.approx([5e-6] * (4 - walked))
+
+
 @pytest.mark.parametrize("device", DEVICES)
 def test_n_step_run_resumes_with_the_frames_that_wait_for_their_windows(device, tmp_path):
     """The n-step transform holds back the last frames of a run; a resume picks them up (on

@@ -194,6 +194,7 @@ class Bookkeeping:
         self.agent.episode_ended(avg100)  # FORK's adaptive weight
         self.summary.record_progress(frames, self.agent.num_updates, wall_time)
         self.choose_best(n, episode.frames, avg10, frames, update_credit)
+        self.cap_once_walking(n)  # walking_training_return: whether best.pt changed or not
         self.note_solved(n, episode.frames, avg10, wall_time)
         self.reinit_actor(n)  # after best.pt's choice, so best.pt never holds a fresh draw
         self.save_last(n, frames, update_credit)
@@ -239,7 +240,7 @@ class Bookkeeping:
                 kept = self.selector.keep(self.agent.actor, n, episode_frames, avg10)
             if kept:
                 summary.best_score, summary.best_episode = self.selector.best_score, n
-                self.cap_once_walking(n)
+                self.cap_once_walking(n)  # before the save, so best.pt records the cap
             if kept and parameters_finite(self.agent):  # else the next update's check stops it
                 save_checkpoint(
                     self.checkpoints / "best.pt", self.checkpoint_state(frames, update_credit)
@@ -248,13 +249,20 @@ class Bookkeeping:
     def cap_once_walking(self, n: int) -> None:
         """With ``schedule.walking_sigma_a`` or ``schedule.walking_lr``: once a kept actor
         returned ``walking_return`` or more in every episode of its round (its score is the
-        round's worst return), the exploration noise and/or the learning rate are capped from
-        the next episode on."""
-        ceilings = self.cfg.schedule.walking_ceilings()
-        score = self.selector.best_score
-        if not ceilings or self.summary.walking_episode is not None or score is None:
+        round's worst return), or, with ``schedule.walking_training_return``, a training episode
+        among the last 100 returned that much, the exploration noise and/or the learning rate
+        are capped from the next episode on."""
+        schedule = self.cfg.schedule
+        ceilings = schedule.walking_ceilings()
+        if not ceilings or self.summary.walking_episode is not None:
             return
-        if score >= self.cfg.schedule.walking_return:
+        score = self.selector.best_score
+        scored_walking = score is not None and score >= schedule.walking_return
+        # the last 100 returns, not this episode's: a resumed run remembers them
+        trained_walking = schedule.walking_training_return is not None and (
+            max(self.tracker.last100) >= schedule.walking_training_return
+        )
+        if scored_walking or trained_walking:
             current = read_knobs(self.agent, self.clip)
             for name, ceiling in ceilings.items():
                 self.schedule.cap(name, ceiling, current[name])

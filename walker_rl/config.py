@@ -259,6 +259,10 @@ class ScheduleConfig:
     # paper's schedules; conf/schedule/walker.yaml, python train.py's default, sets 0.0001.
     walking_lr: float | None = None
     walking_return: float = 300.0  # the return of every episode that counts as walking
+    # Also counts as walking, for both caps: one training episode (with exploration noise)
+    # returning this much or more, which comes before a whole noise-free round does. None: only
+    # best.pt's scoring rounds count.
+    walking_training_return: float | None = None
 
     def __post_init__(self) -> None:
         _finite("schedule.stall_reward", self.stall_reward)
@@ -267,6 +271,8 @@ class ScheduleConfig:
         if self.walking_lr is not None:
             _positive("schedule.walking_lr", self.walking_lr)
         _finite("schedule.walking_return", self.walking_return)
+        if self.walking_training_return is not None:
+            _finite("schedule.walking_training_return", self.walking_training_return)
         _at_least("schedule.horizon", self.horizon, 1)
         for name in SCHEDULED_PARAMS:
             param: ParamSchedule = getattr(self, name)
@@ -413,11 +419,13 @@ class TrainConfig:
             if end is not None:
                 check(f"schedule.{name}.end", end)
         for name, ceiling in self.schedule.walking_ceilings().items():
-            if self.checkpoint.best_eval_episodes < 1:
+            scored = self.schedule.walking_training_return is None
+            if scored and self.checkpoint.best_eval_episodes < 1:
                 raise ConfigError(
                     f"schedule.walking_{name}={_show(ceiling)}: must come with "
                     "checkpoint.best_eval_episodes >= 1 (the scoring rounds that show the actor "
-                    f"walks); set schedule.walking_{name}=null to turn it off"
+                    f"walks) or schedule.walking_training_return; set schedule.walking_{name}=null "
+                    "to turn it off"
                 )
 
 
