@@ -6,6 +6,7 @@ of the output; ``RL_LOGGING_LEVEL=INFO python train.py ...`` shows them.
 
 from __future__ import annotations
 
+import shutil
 import signal
 import sys
 from pathlib import Path
@@ -75,6 +76,8 @@ def main(cfg: DictConfig) -> float | None:
             checkpoint = None
             refuse_existing_run(run_dir)
     except (ConfigError, CheckpointError) as error:
+        if cfg.resume:  # the refused resume's own Hydra record, written a moment ago
+            shutil.rmtree(Path(run_dir, hydra_config.output_subdir), ignore_errors=True)
         fail(str(error), 2)
     from walker_rl.training import NonFiniteError, train
 

@@ -117,8 +117,7 @@ def test_resume_refuses_a_different_run(overrides, message, tmp_path):
     assert result.returncode == 2 and message in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
     after = files_of(run_dir)
-    assert {name: after.get(name) for name in before} == before and not other.exists()
-    assert all(name.startswith(".hydra-resume-") for name in after.keys() - before.keys())
+    assert after == before and not other.exists()  # no .hydra-resume-* record is left
 
 
 def test_resume_reads_values_as_hydra_does(tmp_path):

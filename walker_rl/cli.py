@@ -15,7 +15,7 @@ import tempfile
 from collections.abc import Callable, Collection, Sequence
 from pathlib import Path
 
-from walker_rl.config import unknown_key_error
+from walker_rl.config import is_set, unknown_key_error
 from walker_rl.resume import existing_run_error, holds_run
 
 # keys whose value is a directory the run writes into
@@ -96,14 +96,14 @@ def command_line_error(
     given = dict(overrides)
     for key in OUTPUT_DIR_KEYS:
         value = given.get(key)
-        if not value or "$" in value or (key == "resume" and value == "null"):
+        if not is_set(value) or "$" in value:
             continue
         if key == "resume" and not Path(value).is_dir():
             continue  # resume_run reports a missing run directory itself
         reason = _unwritable(Path(value))
         if reason:
             return f"{key}={value}: cannot write there ({reason})"
-    chosen = any(given.get(k) not in (None, "", "null") for k in OUTPUT_DIR_KEYS)
+    chosen = any(is_set(given.get(k)) for k in OUTPUT_DIR_KEYS)
     if not chosen and not os.access(".", os.W_OK):
         return f"the working directory {os.getcwd()} is not writable; give hydra.run.dir=DIR"
     return None
@@ -121,7 +121,7 @@ def output_dir_error(argv: Sequence[str]) -> str | None:
     multirun = any(arg in ("-m", "--multirun") for arg in argv)
     resume = given.get("resume")
     run_dir, sweep_dir = given.get("hydra.run.dir"), given.get("hydra.sweep.dir")
-    if resume not in (None, "", "null"):
+    if is_set(resume):
         if multirun:
             return f"resume={resume}: a run is resumed on its own, not in a multirun (-m)"
         if run_dir and Path(run_dir).resolve() != Path(resume).resolve():

@@ -667,9 +667,19 @@ def register_defaults() -> None:
         store.store(name=name, node=OmegaConf.to_container(OmegaConf.structured(cls)))
 
 
+def is_set(value: Any) -> bool:
+    """Whether a config or command-line value is given: not None, empty, ``None`` or ``null``.
+
+    Examples:
+        >>> [is_set(v) for v in ("runs/a", "null", "", None)]
+        [True, False, False, False]
+    """
+    return value not in (None, "", "None", "null")
+
+
 def _first_of(*values: Any) -> Any:
     """``${first_of:a,b}``: the first value that is set (run dir: resume=DIR or a new one)."""
-    return next((v for v in values if v not in (None, "", "None", "null")), None)
+    return next((v for v in values if is_set(v)), None)
 
 
 def _output_subdir(resume: Any, stamp: str) -> str:

@@ -154,6 +154,11 @@ def existing_run_error(run_dir: str | Path) -> str:
 
 
 def refuse_existing_run(run_dir: str | Path) -> None:
-    """A new run never writes over an old one: its directory must not hold a run yet."""
+    """A new run never writes over an old one: its directory must not hold a run yet.
+
+    ``walker_rl.cli.output_dir_error`` refuses the same before Hydra starts, from the command
+    line as typed; this check sees the directory Hydra resolved (a default or interpolated
+    ``hydra.run.dir``, which the command line does not show).
+    """
     if holds_run(run_dir):
         raise ConfigError(existing_run_error(run_dir))
