@@ -62,6 +62,19 @@ def test_a_branch_continues_the_source_state_with_its_own_setting(source, tmp_pa
     assert returns(longer)[:2] == returns(source)[:2]
 
 
+def test_a_key_added_since_the_run_branches_from_the_default_it_ran_with(source, tmp_path):
+    older, branched = tmp_path / "older", tmp_path / "branched"
+    shutil.copytree(source, older)
+    last = older / "checkpoints" / "last.pt"
+    state = load_checkpoint(last)
+    del state["config"]["schedule"]["walking_training_return"]  # as a run made before the key
+    save_checkpoint(last, state)
+    record = branch_run(older, branched, ["schedule.walking_training_return=250"])
+    assert record["changed"] == {"schedule.walking_training_return": [None, 250]}
+    saved = load_checkpoint(branched / "checkpoints" / "last.pt")["config"]
+    assert saved["schedule"]["walking_training_return"] == 250
+
+
 @pytest.mark.parametrize(
     ("overrides", "message"),
     [

@@ -26,13 +26,14 @@ import json
 import shutil
 import sys
 from collections.abc import Sequence
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 import yaml
 
 from walker_rl.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from walker_rl.config import ConfigError, load_train_config
+from walker_rl.config import ConfigError, TrainConfig, load_train_config
 from walker_rl.resume import MAY_CHANGE, assign, lookup, parse_overrides
 
 BRANCHABLE_PREFIX = "schedule."
@@ -47,13 +48,19 @@ def _check_keys(changes: dict[str, Any], config: dict[str, Any], walking_episode
                 f"{key}: a branch may change only keys under {BRANCHABLE_PREFIX!r} "
                 f"(and {', '.join(MAY_CHANGE)})"
             )
-        if lookup(config, key) is KeyError:
+        if own_value(config, key) is KeyError:
             raise ConfigError(f"{key}: the run's config has no such key")
         if key.startswith("schedule.walking_") and walking_episode is not None:
             raise ConfigError(
                 f"{key}: the run's walking cap already applied after episode "
                 f"{walking_episode}; branch from a run saved before it"
             )
+
+
+def own_value(config: dict[str, Any], key: str) -> Any:
+    """The run's value at ``key``; for a key added since the run, the default it ran with."""
+    value = lookup(config, key)
+    return lookup(asdict(TrainConfig()), key) if value is KeyError else value
 
 
 def _changed_config(config: dict[str, Any], changes: dict[str, Any]) -> dict[str, Any]:
@@ -93,7 +100,9 @@ def branch_run(source: str | Path, target: str | Path, overrides: Sequence[str])
         "source": str(source.resolve()),
         "episode": state["summary"]["episodes"],
         "frames": state["progress"]["frames"],
-        "changed": {key: [lookup(state["config"], key), value] for key, value in changes.items()},
+        "changed": {
+            key: [own_value(state["config"], key), value] for key, value in changes.items()
+        },
     }
 
     shutil.copytree(source, target, dirs_exist_ok=True, ignore=_not_copied(source))
@@ -106,7 +115,7 @@ def branch_run(source: str | Path, target: str | Path, overrides: Sequence[str])
     if config_yaml.is_file():
         recorded = yaml.safe_load(config_yaml.read_text())
         for key, value in changes.items():
-            if lookup(recorded, key) is not KeyError:
+            if lookup(recorded, key.rpartition(".")[0]) is not KeyError:
                 assign(recorded, key, value)
         config_yaml.write_text(yaml.safe_dump(recorded, sort_keys=False))
     (target / "branch.json").write_text(json.dumps(record, indent=2) + "\n")
