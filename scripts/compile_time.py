@@ -48,7 +48,7 @@ def measure(quick: bool) -> dict[str, object]:
         env.observation_spec["observation"].shape[-1],
         env.action_spec,
         hp,
-        compile=True,
+        compile_losses=True,
         compile_backend="aot_eager" if quick else "inductor",
     )
     with torch.no_grad():

@@ -175,7 +175,7 @@ class WholeStepAgentUpdate:
         loss_qvalue, q_mean = self.critic_step(batch)
         self.agent.num_updates += 1
         metrics = {"loss_qvalue": loss_qvalue, "q_mean": q_mean}
-        if self.agent.num_updates % self.agent.hp.policy_delay == 0:
+        if self.agent.num_updates % self.agent.config.policy_delay == 0:
             metrics["loss_actor"] = self.actor_step(batch)
         return metrics
 

@@ -57,7 +57,7 @@ def test_compiled_update_matches_eager(normal_env, buffer, backend, hp, device):
     eager = TD3Agent(24, normal_env.action_spec, hp, device=device)
     torch.manual_seed(0)
     compiled = TD3Agent(
-        24, normal_env.action_spec, hp, device=device, compile=True, compile_backend=backend
+        24, normal_env.action_spec, hp, device=device, compile_losses=True, compile_backend=backend
     )
     assert torch.equal(flat_parameters(eager), flat_parameters(compiled))
     # inductor draws its own random numbers unless told to use eager's generator
@@ -100,7 +100,9 @@ def test_each_compiled_agent_runs_its_own_graphs(normal_env, buffer, backend):
         torch.manual_seed(0)
         eager = TD3Agent(24, normal_env.action_spec, hp)
         torch.manual_seed(0)
-        compiled = TD3Agent(24, normal_env.action_spec, hp, compile=True, compile_backend=backend)
+        compiled = TD3Agent(
+            24, normal_env.action_spec, hp, compile_losses=True, compile_backend=backend
+        )
         with torch._inductor.config.patch(fallback_random=True):
             losses = []
             for agent in (eager, compiled):
@@ -115,7 +117,7 @@ def test_each_compiled_agent_runs_its_own_graphs(normal_env, buffer, backend):
 
 @pytest.mark.parametrize("backend", COMPILE_BACKENDS)
 def test_scheduled_values_do_not_recompile(normal_env, buffer, backend):
-    agent = TD3Agent(24, normal_env.action_spec, HP, compile=True, compile_backend=backend)
+    agent = TD3Agent(24, normal_env.action_spec, HP, compile_losses=True, compile_backend=backend)
     for _ in range(2):  # the critic and the actor loss compile once each
         agent.update(buffer.sample(agent.batch_size))
     graphs = counters["stats"]["unique_graphs"]
@@ -137,10 +139,16 @@ def test_the_compiled_update_follows_what_training_changes_in_place(normal_env, 
     # compile_loss keeps only tensor guards: a knob, a re-initialised actor and a loaded
     # checkpoint must reach the compiled graphs through the tensors they change
     agents = []
-    for compile in (False, True):
+    for compile_losses in (False, True):
         torch.manual_seed(0)
         agents.append(
-            TD3Agent(24, normal_env.action_spec, HP, compile=compile, compile_backend=backend)
+            TD3Agent(
+                24,
+                normal_env.action_spec,
+                HP,
+                compile_losses=compile_losses,
+                compile_backend=backend,
+            )
         )
     torch.manual_seed(1)
     other = TD3Agent(24, normal_env.action_spec, HP)
@@ -189,7 +197,12 @@ def test_a_padded_compiled_update_matches_the_eager_one_on_the_batch_itself(
     eager = TD3Agent(24, normal_env.action_spec, hp)
     torch.manual_seed(0)
     compiled = TD3Agent(
-        24, normal_env.action_spec, hp, compile=True, compile_backend=backend, compile_batch_step=32
+        24,
+        normal_env.action_spec,
+        hp,
+        compile_losses=True,
+        compile_backend=backend,
+        compile_batch_step=32,
     )
     for _ in range(2):  # a critic-only and a critic + actor update
         batch = buffer.sample(70)  # padded to 96 rows for the compiled losses
@@ -203,7 +216,9 @@ def test_a_padded_compiled_update_matches_the_eager_one_on_the_batch_itself(
 
 
 def test_a_batch_size_schedule_compiles_a_graph_per_step(normal_env, buffer):
-    agent = TD3Agent(24, normal_env.action_spec, HP, compile=True, compile_backend="aot_eager")
+    agent = TD3Agent(
+        24, normal_env.action_spec, HP, compile_losses=True, compile_backend="aot_eager"
+    )
     graphs = []
     torch._dynamo.reset()  # no graphs of these sizes from earlier tests
     try:
@@ -221,7 +236,7 @@ def test_compile_batch_step_must_be_positive(normal_env):
     with pytest.raises(ConfigError, match="compile_batch_step=0"):
         TrainConfig(compile=True, compile_batch_step=0)
     with pytest.raises(ValueError, match="compile_batch_step=0"):
-        TD3Agent(24, normal_env.action_spec, HP, compile=True, compile_batch_step=0)
+        TD3Agent(24, normal_env.action_spec, HP, compile_losses=True, compile_batch_step=0)
 
 
 @pytest.fixture
@@ -272,7 +287,7 @@ def dtypes_saved_for_backward(loss: torch.Tensor) -> set[torch.dtype]:
 def test_inductor_losses_save_no_bool_masks(normal_env, buffer, method):
     # a compiling agent's loss (vmap over the critics), compiled with and without compile_loss;
     # the actor loss's critic pass needs no weight gradients, so by default masks are all it saves
-    loss = TD3Agent(24, normal_env.action_spec, HP, compile=True).loss
+    loss = TD3Agent(24, normal_env.action_spec, HP, compile_losses=True).loss
     batch = buffer.sample(64)
     torch._dynamo.reset()  # compile afresh: the cache belongs to TD3Loss's code, not an agent
     try:
@@ -306,7 +321,7 @@ def gradients_arrive_in_parameter_layout(loss, compiled_value_loss, batch) -> bo
 
 
 def test_inductor_weight_gradients_need_no_layout_copy(normal_env, buffer):
-    loss = TD3Agent(24, normal_env.action_spec, HP, compile=True).loss
+    loss = TD3Agent(24, normal_env.action_spec, HP, compile_losses=True).loss
     batch = buffer.sample(64)
     torch._dynamo.reset()
     try:

@@ -336,7 +336,7 @@ def test_compiled_fork_updates_compute_the_eager_ones(env, batch):
             system_hidden_sizes=[16], reward_hidden_sizes=[16], model_error_threshold=10.0
         ),
     )
-    compiled = ForkAgent(24, env.action_spec, hp, compile=True, compile_backend="aot_eager")
+    compiled = ForkAgent(24, env.action_spec, hp, compile_losses=True, compile_backend="aot_eager")
     eager = ForkAgent(24, env.action_spec, hp)
     eager.load_state_dict(compiled.state_dict())
     for i in range(2):

@@ -35,14 +35,14 @@ class TD3Agent:
 
     ``update(batch)`` is one TD3 gradient step: the critics learn every call, the actor and
     the target networks every ``policy_delay`` calls. ``exploration_policy`` is the actor
-    followed by noise of std ``sigma_a`` (Gaussian, or colored: ``hp.exploration_noise``),
+    followed by noise of std ``sigma_a`` (Gaussian, or colored: ``config.exploration_noise``),
     for the collector.
 
-    With ``compile=True`` the critic and actor losses go through ``torch.compile`` with
+    With ``compile_losses=True`` the critic and actor losses go through ``torch.compile`` with
     ``compile_backend`` (``aot_eager``, or ``inductor`` with ``walker_rl.compiling``'s graph
     pass); the target noise becomes a 0-dim tensor changed in place, so that changing lr,
     tau or a noise scale does not recompile. A new batch size does (TensorDict batch sizes
-    are compile-time constants), so a batch of another size than ``hp.batch_size`` is padded
+    are compile-time constants), so a batch of another size than ``config.batch_size`` is padded
     up to a multiple of ``compile_batch_step`` (``pad_batch``): a batch-size schedule
     compiles a graph per step, not per size.
 
@@ -66,66 +66,66 @@ class TD3Agent:
         self,
         observation_size: int,
         action_spec: TensorSpec,
-        hp: AgentConfig,
+        config: AgentConfig,
         device: str | torch.device = "cpu",
-        compile: bool = False,
+        compile_losses: bool = False,
         compile_backend: str = DEFAULT_COMPILE_BACKEND,
         compile_batch_step: int = 32,
     ) -> None:
-        self.hp = hp
+        self.config = config
         self.device = torch.device(device)
         self.observation_size = observation_size
         self.action_size = action_size = action_spec.shape[-1]
         self.actor: TensorDictModule = make_actor(
             observation_size,
             action_size,
-            hp.hidden_sizes,
+            config.hidden_sizes,
             device=self.device,
-            layer_norm=hp.actor_layer_norm,
+            layer_norm=config.actor_layer_norm,
         )
         critic = make_critic(
             observation_size,
             action_size,
-            hp.hidden_sizes,
+            config.hidden_sizes,
             device=self.device,
-            layer_norm=hp.critic_layer_norm,
+            layer_norm=config.critic_layer_norm,
         )
         self.loss = self._make_loss(
             actor_network=self.actor,
             qvalue_network=critic,
             action_spec=action_spec,
             num_qvalue_nets=2,
-            policy_noise=hp.sigma_t,
-            noise_clip=hp.noise_clip,
-            loss_function={"l2": "l2", "huber": "smooth_l1"}[hp.critic_loss],
+            policy_noise=config.sigma_t,
+            noise_clip=config.noise_clip,
+            loss_function={"l2": "l2", "huber": "smooth_l1"}[config.critic_loss],
             delay_actor=True,
             delay_qvalue=True,
             # eagerly a loop over the two critics runs as fast as vmap (docs/benchmarks.md),
             # but its calls edit a global dict that torch.compile's guards watch
-            deactivate_vmap=not compile,
+            deactivate_vmap=not compile_losses,
         )
-        if compile:
+        if compile_losses:
             # a float would be baked into the compiled graph; a tensor filled in place is not
-            self.loss.policy_noise = torch.tensor(hp.sigma_t, device=self.device)
-        self.loss.make_value_estimator(ValueEstimators.TD0, gamma=hp.gamma)
-        self.target_updater = make_soft_update(self.loss, hp.tau)
-        self.exploration = make_exploration_noise(action_spec, hp, self.device)
+            self.loss.policy_noise = torch.tensor(config.sigma_t, device=self.device)
+        self.loss.make_value_estimator(ValueEstimators.TD0, gamma=config.gamma)
+        self.target_updater = make_soft_update(self.loss, config.tau)
+        self.exploration = make_exploration_noise(action_spec, config, self.device)
         self.exploration_policy = TensorDictSequential(self.actor, self.exploration)
         # fused Adam: one kernel per step; about 10% faster updates than foreach here
         self.actor_optimizer = torch.optim.Adam(
-            list(self.loss.actor_network_params.values(True, True)), lr=hp.lr, fused=True
+            list(self.loss.actor_network_params.values(True, True)), lr=config.lr, fused=True
         )
         self.critic_optimizer = torch.optim.Adam(
-            list(self.loss.qvalue_network_params.values(True, True)), lr=hp.lr, fused=True
+            list(self.loss.qvalue_network_params.values(True, True)), lr=config.lr, fused=True
         )
-        self.batch_size = hp.batch_size
-        self.updates_per_frame = hp.updates_per_frame  # read by the training loop; scheduled
+        self.batch_size = config.batch_size
+        self.updates_per_frame = config.updates_per_frame  # read by the training loop; scheduled
         self.num_updates = 0
         self._value_loss, self._actor_loss = self.loss.value_loss, self.loss.actor_loss
         if compile_batch_step < 1:
             raise ValueError(f"compile_batch_step={compile_batch_step}: must be >= 1")
-        self._pad_step = compile_batch_step if compile else None
-        if compile:
+        self._pad_step = compile_batch_step if compile_losses else None
+        if compile_losses:
             self._value_loss = compile_loss(self._value_loss, compile_backend)
             self._actor_loss = compile_loss(self._actor_loss, compile_backend)
 
@@ -146,7 +146,7 @@ class TD3Agent:
         """
         rows = batch.shape[0]
         sampled = batch
-        if self._pad_step is not None and rows != self.hp.batch_size:
+        if self._pad_step is not None and rows != self.config.batch_size:
             batch = pad_batch(batch, -(-rows // self._pad_step) * self._pad_step)
         loss_qvalue, info = self._value_loss(batch)
         squared_errors = info["td_error"].detach()[..., :rows]  # [critics, rows]
@@ -158,7 +158,7 @@ class TD3Agent:
         q_mean = info["pred_value"][..., :rows].mean()  # padding rows, if any, come last
         metrics = {"loss_qvalue": loss_qvalue.detach(), "q_mean": q_mean}
         metrics.update(self._step_beside_critics(batch))
-        if self.num_updates % self.hp.policy_delay == 0:
+        if self.num_updates % self.config.policy_delay == 0:
             loss_actor, info = self._actor_loss(batch)
             self.actor_optimizer.zero_grad(set_to_none=True)
             loss_actor.backward()
@@ -192,12 +192,12 @@ class TD3Agent:
 
 
 class ForkAgent(TD3Agent):
-    """TD3 with FORK's forward-looking actor (``walker_rl.fork``), configured by ``hp.fork``.
+    """TD3 with FORK's forward-looking actor (``walker_rl.fork``), configured by ``config.fork``.
 
     Each update trains the critics, then the system and reward networks on the same batch
-    (one fused Adam over both, at the fixed ``hp.fork.model_lr``), then, every
+    (one fused Adam over both, at the fixed ``config.fork.model_lr``), then, every
     ``policy_delay`` updates, the actor on ``ForkTD3Loss.actor_loss``. With
-    ``hp.fork.adaptive_weight`` the FORK weight follows ``adaptive_fork_weight`` of the
+    ``config.fork.adaptive_weight`` the FORK weight follows ``adaptive_fork_weight`` of the
     last 100 episodes' mean return. Everything else (exploration, targets, knobs, compile,
     checkpoints) is ``TD3Agent``'s; the checkpoint also holds the model networks (in the
     loss), the weight, the observation range and the model optimiser.
@@ -206,9 +206,10 @@ class ForkAgent(TD3Agent):
         >>> from walker_rl.config import ForkConfig
         >>> from walker_rl.envs import make_env
         >>> env = make_env("normal", seed=0)
-        >>> hp = AgentConfig(kind="fork", hidden_sizes=[64, 64], policy_delay=1,
+        >>> config = AgentConfig(kind="fork", hidden_sizes=[64, 64], policy_delay=1,
         ...                  fork=ForkConfig(system_hidden_sizes=[32], reward_hidden_sizes=[32]))
-        >>> agent = ForkAgent(env.observation_spec["observation"].shape[-1], env.action_spec, hp)
+        >>> observation_size = env.observation_spec["observation"].shape[-1]
+        >>> agent = ForkAgent(observation_size, env.action_spec, config)
         >>> rollout = env.rollout(10, agent.exploration_policy).detach()  # as a collector's
         >>> losses = agent.update(rollout)
         >>> sorted(losses)  # doctest: +NORMALIZE_WHITESPACE
@@ -223,18 +224,18 @@ class ForkAgent(TD3Agent):
         self,
         observation_size: int,
         action_spec: TensorSpec,
-        hp: AgentConfig,
+        config: AgentConfig,
         device: str | torch.device = "cpu",
-        compile: bool = False,
+        compile_losses: bool = False,
         compile_backend: str = DEFAULT_COMPILE_BACKEND,
         compile_batch_step: int = 32,
     ) -> None:
         super().__init__(
             observation_size,
             action_spec,
-            hp,
+            config,
             device=device,
-            compile=compile,
+            compile_losses=compile_losses,
             compile_backend=compile_backend,
             compile_batch_step=compile_batch_step,
         )
@@ -242,13 +243,15 @@ class ForkAgent(TD3Agent):
             *self.loss.system_network_params.values(True, True),
             *self.loss.reward_network_params.values(True, True),
         ]
-        self.model_optimizer = torch.optim.Adam(model_parameters, lr=hp.fork.model_lr, fused=True)
+        self.model_optimizer = torch.optim.Adam(
+            model_parameters, lr=config.fork.model_lr, fused=True
+        )
         self._model_loss = self.loss.model_loss
-        if compile:
+        if compile_losses:
             self._model_loss = compile_loss(self._model_loss, compile_backend)
 
     def _make_loss(self, **td3_arguments) -> ForkTD3Loss:
-        fork = self.hp.fork
+        fork = self.config.fork
         sizes = (self.observation_size, self.action_size)
         return ForkTD3Loss(
             system_network=make_system_network(*sizes, fork.system_hidden_sizes, self.device),
@@ -267,7 +270,7 @@ class ForkAgent(TD3Agent):
         return {name: value.detach() for name, value in info.items()}
 
     def episode_ended(self, average_return: float) -> None:
-        fork = self.hp.fork
+        fork = self.config.fork
         if fork.adaptive_weight:
             self.loss.fork_weight.fill_(
                 adaptive_fork_weight(fork.weight, average_return, fork.weight_return)
@@ -285,25 +288,26 @@ AGENTS: dict[str, type[TD3Agent]] = {"td3": TD3Agent, "fork": ForkAgent}
 
 
 def make_exploration_noise(
-    action_spec: TensorSpec, hp: AgentConfig, device: torch.device
+    action_spec: TensorSpec, config: AgentConfig, device: torch.device
 ) -> AdditiveGaussianModule | ColoredNoiseModule:
-    """The noise ``hp.exploration_noise`` names, of std ``hp.sigma_a`` (a 0-dim ``sigma``)."""
-    if hp.exploration_noise == "colored":
-        return ColoredNoiseModule(action_spec, hp.sigma_a, hp.noise_exponent).to(device)
+    """The noise ``config.exploration_noise`` names, of std ``config.sigma_a`` (a 0-dim
+    ``sigma``)."""
+    if config.exploration_noise == "colored":
+        return ColoredNoiseModule(action_spec, config.sigma_a, config.noise_exponent).to(device)
     return AdditiveGaussianModule(
         spec=action_spec,
-        sigma_init=hp.sigma_a,
-        sigma_end=hp.sigma_a,
+        sigma_init=config.sigma_a,
+        sigma_end=config.sigma_a,
         annealing_num_steps=1,
         device=device,
     )
 
 
 def make_agent(
-    observation_size: int, action_spec: TensorSpec, hp: AgentConfig, **options: Any
+    observation_size: int, action_spec: TensorSpec, config: AgentConfig, **options: Any
 ) -> TD3Agent:
-    """The agent ``hp.kind`` names (``td3`` or ``fork``); ``options`` as for ``TD3Agent``."""
-    return AGENTS[hp.kind](observation_size, action_spec, hp, **options)
+    """The agent ``config.kind`` names (``td3`` or ``fork``); ``options`` as for ``TD3Agent``."""
+    return AGENTS[config.kind](observation_size, action_spec, config, **options)
 
 
 def pad_batch(batch: TensorDictBase, size: int) -> TensorDictBase:

@@ -207,11 +207,12 @@ def inductor_failure() -> str | None:
     return None
 
 
-def compile_or_fall_back(compile: bool, backend: str) -> bool:
-    """``compile``, unless it asks for inductor and inductor cannot compile here: then a
-    one-line warning on stderr says so and the run goes on eager (``False``)."""
-    if not compile or backend != "inductor":
-        return compile
+def compile_or_fall_back(requested: bool, backend: str) -> bool:
+    """``requested`` (the ``compile`` key), unless it asks for inductor and inductor cannot
+    compile here: then a one-line warning on stderr says so and the run goes on eager
+    (``False``)."""
+    if not requested or backend != "inductor":
+        return requested
     failure = inductor_failure()
     if failure is None:
         return True

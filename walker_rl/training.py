@@ -105,7 +105,7 @@ def train(
     run_dir = Path(run_dir)
     (run_dir / "checkpoints").mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(cfg.threads)
-    compile = compile_or_fall_back(cfg.compile, cfg.compile_backend)
+    compile_losses = compile_or_fall_back(cfg.compile, cfg.compile_backend)
     seed_everything(cfg.seed)
     device = resolve_device(cfg.device)
 
@@ -116,7 +116,7 @@ def train(
         env.action_spec,
         cfg.agent,
         device=device,
-        compile=compile,
+        compile_losses=compile_losses,
         compile_backend=cfg.compile_backend,
         compile_batch_step=cfg.compile_batch_step,
     )

@@ -172,7 +172,7 @@ def bench_agent(
         env.action_spec,
         s.agent_config(kind),
         device=s.device,
-        compile=compile_backend is not None,
+        compile_losses=compile_backend is not None,
         compile_backend=compile_backend or DEFAULT_COMPILE_BACKEND,
     )
 
