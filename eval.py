@@ -12,7 +12,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from walker_rl.cli import exit_on_bad_command_line, quiet_library_logs
+from walker_rl.cli import run_entry_point
 from walker_rl.config import ConfigError, EvalConfig, load_config, register_defaults
 
 register_defaults()
@@ -36,10 +36,5 @@ def main(cfg: DictConfig) -> float:
 
 
 if __name__ == "__main__":
-    exit_on_bad_command_line(Path(__file__).resolve().parent.joinpath("conf", "eval"), EvalConfig)
-    quiet_library_logs()
-    try:
-        main()
-    except KeyboardInterrupt:  # nothing is written until every episode has been played
-        print("error: interrupted", file=sys.stderr)
-        sys.exit(130)
+    # nothing is written until every episode has been played, so a Ctrl-C leaves no file
+    run_entry_point(main, Path(__file__).resolve().parent.joinpath("conf", "eval"), EvalConfig)

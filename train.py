@@ -14,12 +14,12 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from walker_rl.cli import exit_on_bad_command_line, output_dir_error, quiet_library_logs
+from walker_rl.cli import INTERRUPTED_EXIT_CODE, output_dir_error, run_entry_point
 from walker_rl.config import ConfigError, TrainConfig, load_train_config, register_defaults
 
 register_defaults()
 
-EXIT_CODES = {"interrupted": 130, "failed": 1}
+EXIT_CODES = {"interrupted": INTERRUPTED_EXIT_CODE, "failed": 1}
 
 
 class JobFailed(Exception):
@@ -100,14 +100,10 @@ def main(cfg: DictConfig) -> float | None:
 
 
 if __name__ == "__main__":
-    exit_on_bad_command_line(
-        Path(__file__).resolve().parent.joinpath("conf"), TrainConfig, also=output_dir_error
+    run_entry_point(
+        main,
+        Path(__file__).resolve().parent.joinpath("conf"),
+        TrainConfig,
+        also=output_dir_error,
+        stops=(SweepInterrupted,),
     )
-    quiet_library_logs()
-    try:
-        main()
-    except (SweepInterrupted, KeyboardInterrupt) as stop:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        if isinstance(stop, KeyboardInterrupt):  # between two jobs, or while Hydra set one up
-            print("error: interrupted", file=sys.stderr)
-        sys.exit(EXIT_CODES["interrupted"])

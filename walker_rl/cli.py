@@ -3,21 +3,26 @@ several lines of its own: an unknown key, an unknown config-group option and an 
 directory that cannot be written, and (``output_dir_error``, for ``train.py``) an output
 directory that Hydra's own files would write over. Each problem is one line naming the key,
 the value and what is allowed.
-Also ``quiet_library_logs``, which keeps TorchRL's INFO lines out of a run's output.
+Also ``quiet_library_logs``, which keeps TorchRL's INFO lines out of a run's output, and
+``run_entry_point``, which both entry points call: the checks, then ``main``, then a Ctrl-C
+ended in one line.
 """
 
 from __future__ import annotations
 
 import logging
 import os
+import signal
 import sys
 import tempfile
 from collections.abc import Callable, Collection, Sequence
 from pathlib import Path
+from typing import Any
 
 from walker_rl.config import is_set, unknown_key_error
 from walker_rl.resume import existing_run_error, holds_run
 
+INTERRUPTED_EXIT_CODE = 130  # as a shell reports a process ended by SIGINT
 # keys whose value is a directory the run writes into
 OUTPUT_DIR_KEYS = ("hydra.run.dir", "hydra.sweep.dir", "resume")
 
@@ -167,3 +172,25 @@ def exit_on_bad_command_line(
     if error:
         print(f"error: {error}", file=sys.stderr)
         sys.exit(2)
+
+
+def run_entry_point(
+    main: Callable[[], Any],
+    conf_dir: Path,
+    config: type,
+    also: Callable[[Sequence[str]], str | None] | None = None,
+    stops: tuple[type[BaseException], ...] = (),
+) -> None:
+    """What ``train.py`` and ``eval.py`` do around their Hydra ``main``: check the command
+    line (``exit_on_bad_command_line``), quiet TorchRL's INFO lines, run ``main``, and end a
+    Ctrl-C (or one of ``stops``, which has said why already) with exit code 130.
+    """
+    exit_on_bad_command_line(conf_dir, config, also=also)
+    quiet_library_logs()
+    try:
+        main()
+    except (KeyboardInterrupt, *stops) as stop:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C prints no traceback
+        if isinstance(stop, KeyboardInterrupt):
+            print("error: interrupted", file=sys.stderr)
+        sys.exit(INTERRUPTED_EXIT_CODE)
