@@ -13,7 +13,8 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from walker_rl.cli import run_entry_point
-from walker_rl.config import ConfigError, EvalConfig, load_config, register_defaults
+from walker_rl.config import ConfigError, EvalConfig
+from walker_rl.config_loading import load_config, register_defaults
 
 register_defaults()
 

@@ -15,7 +15,8 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from walker_rl.cli import INTERRUPTED_EXIT_CODE, output_dir_error, run_entry_point
-from walker_rl.config import ConfigError, TrainConfig, load_train_config, register_defaults
+from walker_rl.config import ConfigError, TrainConfig
+from walker_rl.config_loading import load_train_config, register_defaults
 
 register_defaults()
 

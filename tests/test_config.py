@@ -18,15 +18,8 @@ from omegaconf import OmegaConf
 
 from walker_rl.cli import command_line_error
 from walker_rl.compose import CONF_DIR, compose_train_config
-from walker_rl.config import (
-    MAX_SEED,
-    SCHEDULED_PARAMS,
-    ConfigError,
-    EvalConfig,
-    TrainConfig,
-    load_config,
-    register_defaults,
-)
+from walker_rl.config import MAX_SEED, SCHEDULED_PARAMS, ConfigError, EvalConfig, TrainConfig
+from walker_rl.config_loading import load_config, register_defaults
 
 
 def options(group: str) -> list[str]:

@@ -33,7 +33,8 @@ from typing import Any
 import yaml
 
 from walker_rl.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from walker_rl.config import ConfigError, TrainConfig, load_train_config
+from walker_rl.config import ConfigError, TrainConfig
+from walker_rl.config_loading import load_train_config
 from walker_rl.resume import MAY_CHANGE, assign, lookup, parse_overrides
 
 BRANCHABLE_PREFIX = "schedule."

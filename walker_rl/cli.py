@@ -19,7 +19,7 @@ from collections.abc import Callable, Collection, Sequence
 from pathlib import Path
 from typing import Any
 
-from walker_rl.config import is_set, unknown_key_error
+from walker_rl.config_loading import is_set, unknown_key_error
 from walker_rl.resume import existing_run_error, holds_run
 
 INTERRUPTED_EXIT_CODE = 130  # as a shell reports a process ended by SIGINT

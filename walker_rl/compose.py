@@ -8,7 +8,8 @@ from pathlib import Path
 from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, OmegaConf
 
-from walker_rl.config import TrainConfig, load_train_config, register_defaults
+from walker_rl.config import TrainConfig
+from walker_rl.config_loading import load_train_config, register_defaults
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 

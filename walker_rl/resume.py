@@ -16,7 +16,8 @@ from hydra.core.override_parser.overrides_parser import OverridesParser
 
 from walker_rl.buffer_dump import refuse_code_in_dumps
 from walker_rl.checkpoint import load_checkpoint
-from walker_rl.config import ConfigError, TrainConfig, load_train_config
+from walker_rl.config import ConfigError, TrainConfig
+from walker_rl.config_loading import load_train_config
 from walker_rl.run_log import EpisodeTracker
 
 # What may be given anew on resume: the run's length, and settings that leave the algorithm as
