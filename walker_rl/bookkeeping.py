@@ -86,6 +86,9 @@ def parameters_finite(agent: TD3Agent) -> bool:
 class Bookkeeping:
     """The records of one run in ``run_dir``: its logs, checkpoints, summary and progress bar.
 
+    It takes the whole ``TrainConfig`` (typed, not Hydra's mapping): every checkpoint it writes
+    records the run's config, from which a resume or ``eval.py`` rebuilds the run.
+
     ``frames`` is where the run starts (0, or a resumed checkpoint's frame count); a resumed
     run passes its checkpoint as ``resume``, from which ``best.pt``'s selector continues.
     """
