@@ -99,7 +99,8 @@ PROTOCOL_KEYS = (
 
 @pytest.mark.parametrize(
     ("folder", "seed"),
-    [("walker_walking_lr", seed) for seed in range(5)],
+    [("walker_walking_lr", seed) for seed in range(5)]
+    + [("walker_walking_lr_more", seed) for seed in range(5, 10)],
 )
 def test_the_runs_behind_the_readme_ran_the_default(folder, seed):
     """README's first lines quote these runs: each run's config.yaml is what ``python
