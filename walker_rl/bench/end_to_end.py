@@ -48,7 +48,7 @@ def train_loop_frames_per_second(
         device=s.device,
         total_frames=s.e2e_frames,
         frames_per_batch=frames_per_batch,
-        compile_losses=compile_backend is not None,
+        compile=compile_backend is not None,
         compile_backend=compile_backend or DEFAULT_COMPILE_BACKEND,
         threads=torch.get_num_threads(),  # train() sets it: keep the benchmark's
         progress=False,
