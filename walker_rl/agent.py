@@ -7,6 +7,8 @@ FORK's forward-looking actor (``fork.py``); ``make_agent`` builds the one ``agen
 
 from __future__ import annotations
 
+from typing import Any
+
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictSequential
@@ -302,24 +304,12 @@ def make_exploration_noise(
 
 
 def make_agent(
-    observation_size: int,
-    action_spec: TensorSpec,
-    config: AgentConfig,
-    device: str | torch.device = "cpu",
-    compile_losses: bool = False,
-    compile_backend: str = DEFAULT_COMPILE_BACKEND,
-    compile_batch_step: int = 32,
+    observation_size: int, action_spec: TensorSpec, config: AgentConfig, **options: Any
 ) -> TD3Agent:
-    """The agent ``config.kind`` names (``td3`` or ``fork``); the arguments as for ``TD3Agent``."""
-    return AGENTS[config.kind](
-        observation_size,
-        action_spec,
-        config,
-        device=device,
-        compile_losses=compile_losses,
-        compile_backend=compile_backend,
-        compile_batch_step=compile_batch_step,
-    )
+    """The agent ``config.kind`` names (``td3`` or ``fork``); ``options`` are ``TD3Agent``'s
+    keyword arguments (``device``, ``compile_losses``, ``compile_backend``,
+    ``compile_batch_step``), declared and documented there once."""
+    return AGENTS[config.kind](observation_size, action_spec, config, **options)
 
 
 def pad_batch(batch: TensorDictBase, size: int) -> TensorDictBase:
