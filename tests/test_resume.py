@@ -28,6 +28,8 @@ from conftest import (
 )
 
 from walker_rl.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from walker_rl.config import ConfigError
+from walker_rl.resume import resume_run
 
 SMALL = [
     *TINY,
@@ -127,6 +129,18 @@ def test_resume_reads_values_as_hydra_does(tmp_path):
     result = resume_train(tmp_path, f"agent.lr={lr:.17e}", "total_episodes=2")
     assert result.returncode == 0, result.stderr
     assert [row["episode"] for row in episodes(tmp_path)] == ["1", "2"]
+
+
+def test_a_key_added_since_the_run_is_compared_with_the_default_it_ran_with(tmp_path):
+    run_train(*TINY, "total_episodes=1", "total_frames=5000", run_dir=tmp_path)
+    last = tmp_path / "checkpoints" / "last.pt"
+    state = load_checkpoint(last)
+    del state["config"]["schedule"]["walking_training_return"]  # as a run made before the key
+    save_checkpoint(last, state)
+    config, _ = resume_run(tmp_path, ["schedule.walking_training_return=null", "total_episodes=2"])
+    assert config.schedule.walking_training_return is None
+    with pytest.raises(ConfigError, match="run's own schedule.walking_training_return=None"):
+        resume_run(tmp_path, ["schedule.walking_training_return=250", "total_episodes=2"])
 
 
 def test_resume_of_a_missing_directory_is_refused(tmp_path):

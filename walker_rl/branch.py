@@ -26,16 +26,15 @@ import json
 import shutil
 import sys
 from collections.abc import Sequence
-from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 import yaml
 
 from walker_rl.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from walker_rl.config import ConfigError, TrainConfig
+from walker_rl.config import ConfigError
 from walker_rl.config_loading import load_train_config
-from walker_rl.resume import MAY_CHANGE, assign, lookup, parse_overrides
+from walker_rl.resume import MAY_CHANGE, assign, lookup, own_value, parse_overrides
 
 BRANCHABLE_PREFIX = "schedule."
 # a branch gets its own evaluation and Hydra records (.hydra*), not the source's
@@ -56,12 +55,6 @@ def _check_keys(changes: dict[str, Any], config: dict[str, Any], walking_episode
                 f"{key}: the run's walking cap already applied after episode "
                 f"{walking_episode}; branch from a run saved before it"
             )
-
-
-def own_value(config: dict[str, Any], key: str) -> Any:
-    """The run's value at ``key``; for a key added since the run, the default it ran with."""
-    value = lookup(config, key)
-    return lookup(asdict(TrainConfig()), key) if value is KeyError else value
 
 
 def _changed_config(config: dict[str, Any], changes: dict[str, Any]) -> dict[str, Any]:

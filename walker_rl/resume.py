@@ -8,6 +8,7 @@ is refused before training starts, so a resumed run is always the run it claims 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -69,6 +70,12 @@ def lookup(config: dict[str, Any], key: str) -> Any:
     return node
 
 
+def own_value(config: dict[str, Any], key: str) -> Any:
+    """The run's value at ``key``; for a key added since the run, the default it ran with."""
+    value = lookup(config, key)
+    return lookup(asdict(TrainConfig()), key) if value is KeyError else value
+
+
 def assign(config: dict[str, Any], key: str, value: Any) -> None:
     """Sets dotted ``key`` of ``config`` (its parents must exist) to ``value``."""
     *parents, leaf = key.split(".")
@@ -97,7 +104,7 @@ def resume_run(run_dir: str | Path, overrides: Sequence[str]) -> tuple[TrainConf
     saved = state["config"]
     scoring_change = None
     for key, value in parse_overrides(overrides).items():
-        own = lookup(saved, key)
+        own = own_value(saved, key)
         if key in MAY_CHANGE:
             if key == SCORING_KEY and value != own:
                 scoring_change = f"{key}={value} differs from the run's own {key}={own}"
