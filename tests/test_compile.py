@@ -135,6 +135,29 @@ def test_scheduled_values_do_not_recompile(normal_env, buffer, backend):
 
 
 @pytest.mark.parametrize("backend", COMPILE_BACKENDS)
+def test_what_the_losses_do_not_read_does_not_recompile_them(normal_env, buffer, backend):
+    # a prioritised sampler's "index" is the first rows of a round of candidates (a view of a
+    # tensor whose size varies) when one round fills the batch, and a new tensor when it
+    # takes two; the losses never read it, so neither may recompile them
+    agent = TD3Agent(24, normal_env.action_spec, HP, compile_losses=True, compile_backend=backend)
+
+    def batch(index: torch.Tensor):
+        sample = buffer.sample(agent.batch_size)
+        sample.set("index", index)
+        return sample
+
+    def first_rows_of(candidates: int) -> torch.Tensor:
+        return torch.arange(candidates)[: agent.batch_size]
+
+    for candidates in range(agent.batch_size + 1, agent.batch_size + 5):
+        agent.update(batch(first_rows_of(candidates)))
+    with torch._dynamo.config.patch(error_on_recompile=True):
+        for candidates in range(agent.batch_size + 5, agent.batch_size + 7):
+            agent.update(batch(first_rows_of(candidates)))
+            agent.update(batch(first_rows_of(candidates).clone()))
+
+
+@pytest.mark.parametrize("backend", COMPILE_BACKENDS)
 def test_the_compiled_update_follows_what_training_changes_in_place(normal_env, buffer, backend):
     # compile_loss keeps only tensor guards: a knob, a re-initialised actor and a loaded
     # checkpoint must reach the compiled graphs through the tensors they change

@@ -122,6 +122,14 @@ class TD3Agent:
         self.updates_per_frame = config.updates_per_frame  # read by the training loop; scheduled
         self.num_updates = 0
         self._value_loss, self._actor_loss = self.loss.value_loss, self.loss.actor_loss
+        # what the losses read of a batch; the rest (a sampler's "index", "td_error") stays
+        # out, or the compiled graphs would guard on it: an index that is a view of another
+        # tensor in one batch and not in the next would recompile them
+        self._loss_keys = (
+            *self.loss.in_keys,
+            self.loss.tensor_keys.priority_weight,
+            ("collector", "mask"),
+        )
         if compile_batch_step < 1:
             raise ValueError(f"compile_batch_step={compile_batch_step}: must be >= 1")
         self._pad_step = compile_batch_step if compile_losses else None
@@ -145,7 +153,7 @@ class TD3Agent:
         prioritised buffer's ``update_priority(batch["index"], batch["td_error"])``.
         """
         rows = batch.shape[0]
-        sampled = batch
+        sampled, batch = batch, batch.select(*self._loss_keys, strict=False)
         if self._pad_step is not None and rows != self.config.batch_size:
             batch = pad_batch(batch, -(-rows // self._pad_step) * self._pad_step)
         loss_qvalue, info = self._value_loss(batch)
