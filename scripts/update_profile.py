@@ -1,6 +1,7 @@
 """How much of each TD3 update is matrix products, and what that leaves as a ceiling.
 
     python scripts/update_profile.py [--threads 1] [--updates 200] [--no-sb3] [--whole-step]
+    python scripts/update_profile.py --walker   # python train.py's learner, 4 updates per frame
     python scripts/update_profile.py --quick   # smoke test: every part runs, in seconds
 
 Runs ``torch.profiler`` over the plain-PyTorch update, the pipeline's eager update and its
@@ -20,6 +21,10 @@ three's), and whose collection were the raw env step alone, against Stable-Basel
 TD3 with the same settings, timed in the same command; and each update with the raw env
 step, a loop whose collection cost nothing more than the env.
 
+``--walker`` profiles ``python train.py``'s learner instead: LayerNorm critics and LAP replay
+(the plain-PyTorch update has neither), with four updates per frame in the ceiling and in
+Stable-Baselines3's loop (four gradient steps per env step).
+
 ``--whole-step`` adds the two one-graph-per-step updates of ``scripts/whole_step_update.py``
 (through TorchRL's losses and replay buffer; the same maths on plain tensors), to compare
 what each part costs in the same arithmetic compiled through TorchRL or around plain tensors.
@@ -36,6 +41,7 @@ import sys
 import time
 from collections import defaultdict
 from collections.abc import Callable
+from dataclasses import replace
 from functools import partial
 from pathlib import Path
 
@@ -54,6 +60,7 @@ from walker_rl.bench.measure import (
 )
 from walker_rl.bench.variants import no_recompiles
 
+WALKER_UPDATES_PER_FRAME = 4  # conf/learner/walker.yaml
 MATRIX_PRODUCTS = {"aten::mm", "aten::addmm", "aten::bmm", "aten::baddbmm"}
 SAMPLING = {"aten::index", "aten::randint", "aten::random_"}
 PARTS = {"aten::_fused_adam_": "fused Adam kernel", "TorchDynamo Cache Lookup": "guard check"}
@@ -140,22 +147,32 @@ def main() -> None:
         help="also profile scripts/whole_step_update.py's one-graph-per-step updates",
     )
     parser.add_argument(
+        "--walker",
+        action="store_true",
+        help="python train.py's learner: LayerNorm critics, LAP replay, 4 updates per frame",
+    )
+    parser.add_argument(
         "--quick", action="store_true", help="a smoke test at tiny sizes, not a measurement"
     )
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    settings, repeats, backend = BenchSettings(), 3, "inductor"
+    settings, repeats, backend = BenchSettings(critic_layer_norm=args.walker), 3, "inductor"
+    sampler, updates_per_frame = (
+        ("lap", WALKER_UPDATES_PER_FRAME) if args.walker else ("uniform", 1)
+    )
     if args.quick:
         print(SMOKE_TEST)
-        settings = BenchSettings(repeats=1, env_steps=200, e2e_frames=200)
+        settings = replace(settings, repeats=1, env_steps=200, e2e_frames=200)
         args.updates, repeats, backend = 3, 1, "aot_eager"
     batch = settings.batch_size
 
     splits = {
         "plain PyTorch": split(plain_update(settings, batch), args.updates, repeats),
-        "pipeline, eager": split(pipeline_update(settings, batch), args.updates, repeats),
+        "pipeline, eager": split(pipeline_update(settings, batch, sampler), args.updates, repeats),
         f"pipeline, compiled ({backend})": split(
-            pipeline_update(settings, batch, compile_backend=backend), args.updates, repeats
+            pipeline_update(settings, batch, sampler, compile_backend=backend),
+            args.updates,
+            repeats,
         ),
     }
     if args.whole_step:
@@ -177,17 +194,20 @@ def main() -> None:
     fewest = min(splits, key=lambda name: splits[name]["matrix products"])
     gemm_ms = splits[fewest]["matrix products"]
     env_ms = 1e3 / env_steps_per_second(settings)
-    ceiling = 1e3 / (gemm_ms + env_ms)
+    ceiling = 1e3 / (updates_per_frame * gemm_ms + env_ms)
     print(f"fewest matrix-product time ({fewest}): {gemm_ms:.2f} ms")
     print(f"raw env step: {env_ms:.2f} ms")
-    print(f"ceiling, matrix products + env step per frame: {ceiling:.0f} frames/s")
-    sb3 = None if args.no_sb3 else sb3_frames_per_second(settings)
+    print(
+        f"ceiling, {updates_per_frame} update(s)' matrix products + env step per frame: "
+        f"{ceiling:.0f} frames/s"
+    )
+    sb3 = None if args.no_sb3 else sb3_frames_per_second(settings, updates_per_frame)
     if sb3 is not None:
         print(f"Stable-Baselines3 TD3, end to end: {sb3:.0f} frames/s")
         print(f"ceiling / Stable-Baselines3: {ceiling / sb3:.2f}")
         print(f"2x Stable-Baselines3 allows {1e3 / (2 * sb3):.2f} ms per frame")
         for name, parts in splits.items():
-            loop = 1e3 / (parts["total"] + env_ms)
+            loop = 1e3 / (updates_per_frame * parts["total"] + env_ms)
             print(f"{name} update + raw env step: {loop:.0f} frames/s, {loop / sb3:.2f}x SB3")
     if args.quick:
         print(SMOKE_TEST)
