@@ -91,3 +91,9 @@ def test_quick_run(name, tiny_run, tmp_path):
     if "--quick" in args:  # labelled as a smoke test, first and last
         lines = done.stdout.strip().splitlines()
         assert SMOKE_TEST in lines[0] and SMOKE_TEST in lines[-1], done.stdout[-2000:]
+
+
+def test_update_profile_of_the_walker_learner_counts_four_updates_per_frame():
+    done = run_script("update_profile.py", "--quick", "--walker", "--no-sb3")
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "ceiling, 4 update(s)' matrix products + env step per frame" in done.stdout
