@@ -105,6 +105,34 @@ def test_scoring_candidates_leaves_training_as_it_was(runs):
     assert not (plain / "evaluations.csv").exists()
 
 
+def test_best_history_keeps_every_best_pt_and_leaves_training_as_it_was(runs, tmp_path):
+    cfg = compose_train_config(
+        [
+            *RUN,
+            "seed=6",
+            f"checkpoint.best_eval_episodes={EPISODES}",
+            "checkpoint.keep_best_history=true",
+        ]
+    )
+    train(cfg, tmp_path)
+    _, scored = runs
+    assert without_timing(read_csv(tmp_path / "episodes.csv")) == without_timing(
+        read_csv(scored / "episodes.csv")
+    )
+    kept = [
+        int(row["episode"]) for row in read_csv(tmp_path / "evaluations.csv") if row["kept"] == "1"
+    ]
+    history = tmp_path / "checkpoints" / "best_history"
+    assert sorted(path.name for path in history.iterdir()) == sorted(
+        f"episode_{n}.pt" for n in kept
+    )
+    newest = history / f"episode_{kept[-1]}.pt"
+    assert newest.read_bytes() == (tmp_path / "checkpoints" / "best.pt").read_bytes()
+    for n in kept:  # each copy is the checkpoint best.pt was when that episode's actor won
+        assert load_checkpoint(history / f"episode_{n}.pt")["summary"]["best_episode"] == n
+    assert not (scored / "checkpoints" / "best_history").exists()  # off by default
+
+
 def test_each_new_best_average_plays_a_round_against_best_pt(runs):
     _, scored = runs
     rows = read_csv(scored / "episodes.csv")
