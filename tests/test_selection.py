@@ -105,13 +105,13 @@ def test_scoring_candidates_leaves_training_as_it_was(runs):
     assert not (plain / "evaluations.csv").exists()
 
 
-def test_best_history_keeps_every_best_pt_and_leaves_training_as_it_was(runs, tmp_path):
+def test_kept_candidates_are_every_scored_actor_and_leave_training_as_it_was(runs, tmp_path):
     cfg = compose_train_config(
         [
             *RUN,
             "seed=6",
             f"checkpoint.best_eval_episodes={EPISODES}",
-            "checkpoint.keep_best_history=true",
+            "checkpoint.keep_candidates=true",
         ]
     )
     train(cfg, tmp_path)
@@ -119,18 +119,25 @@ def test_best_history_keeps_every_best_pt_and_leaves_training_as_it_was(runs, tm
     assert without_timing(read_csv(tmp_path / "episodes.csv")) == without_timing(
         read_csv(scored / "episodes.csv")
     )
-    kept = [
-        int(row["episode"]) for row in read_csv(tmp_path / "evaluations.csv") if row["kept"] == "1"
-    ]
-    history = tmp_path / "checkpoints" / "best_history"
-    assert sorted(path.name for path in history.iterdir()) == sorted(
-        f"episode_{n}.pt" for n in kept
+    rounds = read_csv(tmp_path / "evaluations.csv")
+    candidates = tmp_path / "checkpoints" / "candidates"
+    assert sorted(path.name for path in candidates.iterdir()) == sorted(
+        f"episode_{row['episode']}.pt" for row in rounds
     )
-    newest = history / f"episode_{kept[-1]}.pt"
-    assert newest.read_bytes() == (tmp_path / "checkpoints" / "best.pt").read_bytes()
-    for n in kept:  # each copy is the checkpoint best.pt was when that episode's actor won
-        assert load_checkpoint(history / f"episode_{n}.pt")["summary"]["best_episode"] == n
-    assert not (scored / "checkpoints" / "best_history").exists()  # off by default
+    for row in rounds:  # each file holds the actor its round scored
+        actor = actor_from_checkpoint(load_checkpoint(candidates / f"episode_{row['episode']}.pt"))
+        returns = full_returns(actor, int(row["round"]))
+        assert min(returns[: int(row["played"])]) == pytest.approx(float(row["score"]), abs=1e-3)
+    newest_kept = max(int(row["episode"]) for row in rounds if row["kept"] == "1")
+    best = load_checkpoint(tmp_path / "checkpoints" / "best.pt")
+    assert best["summary"]["best_episode"] == newest_kept
+    kept = load_checkpoint(candidates / f"episode_{newest_kept}.pt")
+    assert torch.equal(flat(kept["agent"]), flat(best["agent"]))
+    assert not (scored / "checkpoints" / "candidates").exists()  # off by default
+
+
+def flat(agent_state: dict) -> torch.Tensor:
+    return torch.cat([value.flatten().float() for value in agent_state["loss"].values()])
 
 
 def test_each_new_best_average_plays_a_round_against_best_pt(runs):

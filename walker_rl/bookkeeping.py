@@ -23,7 +23,6 @@ from torchrl.envs import EnvBase
 from tqdm import tqdm
 
 from walker_rl.agent import TD3Agent
-from walker_rl.atomic_files import replace_file
 from walker_rl.buffer_dump import save_buffer
 from walker_rl.checkpoint import load_checkpoint, save_checkpoint
 from walker_rl.config import TrainConfig
@@ -47,8 +46,8 @@ from walker_rl.schedules import ScheduleHook
 from walker_rl.selection import BestActorSelector
 from walker_rl.transforms import MinRewardClip
 
-# checkpoints/ subfolder of checkpoint.keep_best_history's copies of best.pt
-BEST_HISTORY = "best_history"
+# checkpoints/ subfolder of checkpoint.keep_candidates's checkpoints
+CANDIDATES = "candidates"
 
 
 @dataclass(frozen=True)
@@ -249,14 +248,15 @@ class Bookkeeping:
                 summary.best_score, summary.best_episode = self.selector.best_score, n
                 self.cap_once_walking(n)  # before the save, so best.pt records the cap
             if kept and parameters_finite(self.agent):  # else the next update's check stops it
-                best = save_checkpoint(
+                save_checkpoint(
                     self.checkpoints / "best.pt", self.checkpoint_state(frames, update_credit)
                 )
-                if self.cfg.checkpoint.keep_best_history:
-                    history = self.checkpoints / BEST_HISTORY
-                    history.mkdir(exist_ok=True)
-                    copy = best.read_bytes()
-                    replace_file(history / f"episode_{n}.pt", lambda file: file.write(copy), True)
+            if self.cfg.checkpoint.keep_candidates and parameters_finite(self.agent):
+                (self.checkpoints / CANDIDATES).mkdir(exist_ok=True)
+                save_checkpoint(
+                    self.checkpoints / CANDIDATES / f"episode_{n}.pt",
+                    self.checkpoint_state(frames, update_credit),
+                )
 
     def cap_once_walking(self, n: int) -> None:
         """With ``schedule.walking_sigma_a`` or ``schedule.walking_lr``: once a kept actor

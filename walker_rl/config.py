@@ -331,10 +331,11 @@ class CheckpointConfig:
     # 10 rather than 5: on five runs replayed with each, the same choice on four and, on the
     # fifth, an actor that fell in 0 of 100 evaluation episodes rather than 6 (docs/results.md).
     best_eval_episodes: int = 10
-    # Also keep a copy of every best.pt as it is written (6-7 MB each), named
-    # checkpoints/best_history/episode_<n>.pt after its training episode, so that every actor
-    # best.pt held can be scored afterwards (python eval.py checkpoint=FILE).
-    keep_best_history: bool = False
+    # Also write a checkpoint of the run at every actor scored for best.pt, kept or not (what
+    # best.pt holds when it keeps one; 6-7 MB each), named checkpoints/candidates/
+    # episode_<n>.pt after its training episode, so that other ways of choosing best.pt can
+    # be tried on them afterwards (python eval.py checkpoint=FILE).
+    keep_candidates: bool = False
 
     def __post_init__(self) -> None:
         _at_least("checkpoint.every_episodes", self.every_episodes, 1)
