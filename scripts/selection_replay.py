@@ -1,0 +1,141 @@
+"""Replays the choice of ``best.pt`` over a run's candidates with other round sizes.
+
+    python scripts/selection_replay.py RUN_DIR [--episodes 10 20 30] [--eval-episodes 100]
+    python scripts/selection_replay.py --quick   # smoke test on a tiny run, in about a minute
+
+RUN_DIR must have been trained with ``checkpoint.keep_candidates=true``: then
+``checkpoints/candidates/episode_<n>.pt`` holds the run at every actor a scoring round played.
+For each round size a fresh ``BestActorSelector`` (``walker_rl.selection``, the rule
+``train.py`` uses) is handed the candidates in the order training handed them; the actor it
+ends with is the one ``best.pt`` would hold. Training is not replayed: where the learning-rate
+cap follows the first walking round (``schedule.walking_lr``), a round of another size would
+bring it at another episode and the run would go on differently from there. With the run's
+own round size the replay must make the run's choices, which the script checks against
+``evaluations.csv`` first. Each final actor is then scored on ``--eval-episodes`` noise-free
+episodes from env seed 1000 (``eval.py``'s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+import tempfile
+from pathlib import Path
+
+import torch
+
+from walker_rl.bench import SMOKE_TEST
+from walker_rl.checkpoint import load_checkpoint
+from walker_rl.evaluation import actor_from_checkpoint, run_episodes
+from walker_rl.selection import BestActorSelector
+
+EVAL_SEED = 1000  # eval.py's first env seed
+
+
+def read_rounds(run_dir: Path) -> list[dict]:
+    with open(run_dir / "evaluations.csv", newline="") as file:
+        return list(csv.DictReader(file))
+
+
+def replay(run_dir: Path, rounds: list[dict], terrain: str, episodes: int) -> tuple[int, list]:
+    """The training episode whose actor a selector of ``episodes`` per round ends with, and
+    whether it kept each candidate."""
+    with tempfile.TemporaryDirectory() as scratch:
+        selector = BestActorSelector(terrain, episodes, Path(scratch) / "evaluations.csv")
+        kept, chosen = [], None
+        for row in rounds:
+            episode = int(row["episode"])
+            state = load_checkpoint(
+                run_dir / "checkpoints" / "candidates" / f"episode_{episode}.pt"
+            )
+            keep = selector.keep(
+                actor_from_checkpoint(state), episode, int(row["frames"]), float(row["avg10"])
+            )
+            kept.append(keep)
+            chosen = episode if keep else chosen
+        selector.close()
+    return chosen, kept
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("run_dir", type=Path, nargs="?")
+    parser.add_argument("--episodes", type=int, nargs="+", default=[10, 20, 30])
+    parser.add_argument("--eval-episodes", type=int, default=100)
+    parser.add_argument("--quick", action="store_true", help="a smoke test on a tiny run")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    if args.quick:
+        print(SMOKE_TEST)
+        scratch = tempfile.TemporaryDirectory()
+        args.run_dir, args.episodes, args.eval_episodes = tiny_run(Path(scratch.name)), [2, 3], 2
+    elif args.run_dir is None:
+        parser.error("RUN_DIR is required (or --quick)")
+    if not (args.run_dir / "checkpoints" / "candidates").is_dir():
+        sys.exit(
+            f"error: {args.run_dir}: no checkpoints/candidates/ (train it with "
+            "checkpoint.keep_candidates=true)"
+        )
+    config = load_checkpoint(args.run_dir / "checkpoints" / "last.pt")["config"]
+    terrain, own = config["env"]["terrain"], config["checkpoint"]["best_eval_episodes"]
+    rounds = read_rounds(args.run_dir)
+    _, kept = replay(args.run_dir, rounds, terrain, own)
+    if kept != [row["kept"] == "1" for row in rounds]:
+        sys.exit(
+            f"error: replayed with {own} episodes per round, the choices differ from "
+            f"{args.run_dir / 'evaluations.csv'}"
+        )
+    print(
+        f"{args.run_dir}: {len(rounds)} candidates; its own {own} episodes per round replayed "
+        "its choices"
+    )
+    print(
+        "| episodes per round | best.pt from episode | kept | eval mean | eval min | eval falls |"
+    )
+    print("|---|---|---|---|---|---|")
+    seeds = range(EVAL_SEED, EVAL_SEED + args.eval_episodes)
+    for episodes in args.episodes:
+        chosen, kept = replay(args.run_dir, rounds, terrain, episodes)
+        state = load_checkpoint(
+            args.run_dir / "checkpoints" / "candidates" / f"episode_{chosen}.pt"
+        )
+        results, _ = run_episodes(actor_from_checkpoint(state), terrain, seeds)
+        returns = [r.episode_return for r in results]
+        print(
+            f"| {episodes} | {chosen} | {sum(kept)} of {len(kept)} | "
+            f"{sum(returns) / len(returns):.1f} | {min(returns):.1f} | "
+            f"{sum(r.fell for r in results)} of {len(results)} |"
+        )
+    if args.quick:
+        print(SMOKE_TEST)
+
+
+def tiny_run(root: Path) -> Path:
+    """A few hundred frames of ``python train.py`` with every candidate kept."""
+    from walker_rl.compose import compose_train_config
+    from walker_rl.training import train
+
+    cfg = compose_train_config(
+        [
+            "agent.hidden_sizes=[32,32]",
+            "agent.learning_starts=50",
+            "total_frames=600",
+            "frames_per_batch=1",
+            "progress=false",
+            "compile=false",
+            "logger=none",
+            "seed=6",  # a new best average in each of its first four episodes
+            "schedule.walking_lr=null",
+            "checkpoint.best_eval_episodes=2",
+            "checkpoint.keep_candidates=true",
+        ]
+    )
+    train(cfg, root)
+    return root
+
+
+if __name__ == "__main__":
+    main()
