@@ -127,6 +127,7 @@ ADDED_SINCE = {
     ("agent", "n_steps"): 1,
     ("agent", "exploration_noise"): "gaussian",
     ("agent", "noise_exponent"): 1.0,
+    ("checkpoint", "keep_candidates"): False,
 }
 
 
