@@ -1,6 +1,7 @@
 """Replays the choice of ``best.pt`` over a run's candidates with other round sizes.
 
     python scripts/selection_replay.py RUN_DIR [--episodes 10 20 30] [--eval-episodes 100]
+    python scripts/selection_replay.py RUN_DIR --score-all [--eval-episodes 50]
     python scripts/selection_replay.py --quick   # smoke test on a tiny run, in about a minute
 
 RUN_DIR must have been trained with ``checkpoint.keep_candidates=true``: then
@@ -13,6 +14,9 @@ bring it at another episode and the run would go on differently from there. With
 own round size the replay must make the run's choices, which the script checks against
 ``evaluations.csv`` first. Each final actor is then scored on ``--eval-episodes`` noise-free
 episodes from env seed 1000 (``eval.py``'s).
+
+``--score-all`` scores every candidate that way instead, to show which of them a rule could
+have chosen: the actor of each scoring round, whether the run kept it, and its falls.
 """
 
 from __future__ import annotations
@@ -65,6 +69,9 @@ def main() -> None:
     parser.add_argument("run_dir", type=Path, nargs="?")
     parser.add_argument("--episodes", type=int, nargs="+", default=[10, 20, 30])
     parser.add_argument("--eval-episodes", type=int, default=100)
+    parser.add_argument(
+        "--score-all", action="store_true", help="score every candidate, not only the choices"
+    )
     parser.add_argument("--quick", action="store_true", help="a smoke test on a tiny run")
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -92,25 +99,50 @@ def main() -> None:
         f"{args.run_dir}: {len(rounds)} candidates; its own {own} episodes per round replayed "
         "its choices"
     )
+    seeds = range(EVAL_SEED, EVAL_SEED + args.eval_episodes)
+    if args.score_all:
+        score_all(args.run_dir, rounds, terrain, seeds)
+    else:
+        compare_round_sizes(args.run_dir, rounds, terrain, args.episodes, seeds)
+    if args.quick:
+        print(SMOKE_TEST)
+
+
+def scored(run_dir: Path, episode: int, terrain: str, seeds: range) -> str:
+    """Table cells of the candidate of ``episode`` on ``seeds``: mean, min and falls."""
+    state = load_checkpoint(run_dir / "checkpoints" / "candidates" / f"episode_{episode}.pt")
+    results, _ = run_episodes(actor_from_checkpoint(state), terrain, seeds)
+    returns = [r.episode_return for r in results]
+    falls = sum(r.fell for r in results)
+    return f"{sum(returns) / len(returns):.1f} | {min(returns):.1f} | {falls} of {len(results)}"
+
+
+def compare_round_sizes(
+    run_dir: Path, rounds: list[dict], terrain: str, sizes: list[int], seeds: range
+) -> None:
     print(
         "| episodes per round | best.pt from episode | kept | eval mean | eval min | eval falls |"
     )
     print("|---|---|---|---|---|---|")
-    seeds = range(EVAL_SEED, EVAL_SEED + args.eval_episodes)
-    for episodes in args.episodes:
-        chosen, kept = replay(args.run_dir, rounds, terrain, episodes)
-        state = load_checkpoint(
-            args.run_dir / "checkpoints" / "candidates" / f"episode_{chosen}.pt"
-        )
-        results, _ = run_episodes(actor_from_checkpoint(state), terrain, seeds)
-        returns = [r.episode_return for r in results]
+    for episodes in sizes:
+        chosen, kept = replay(run_dir, rounds, terrain, episodes)
+        cells = scored(run_dir, chosen, terrain, seeds)
+        print(f"| {episodes} | {chosen} | {sum(kept)} of {len(kept)} | {cells} |")
+
+
+def score_all(run_dir: Path, rounds: list[dict], terrain: str, seeds: range) -> None:
+    print(
+        "| candidate of episode | its round: worst, falls | kept | eval mean | eval min "
+        "| eval falls |"
+    )
+    print("|---|---|---|---|---|---|")
+    for row in rounds:
+        episode = int(row["episode"])
+        round_cells = f"{float(row['score']):.1f}, {row['falls']} of {row['played']}"
+        kept = "yes" if row["kept"] == "1" else "no"
         print(
-            f"| {episodes} | {chosen} | {sum(kept)} of {len(kept)} | "
-            f"{sum(returns) / len(returns):.1f} | {min(returns):.1f} | "
-            f"{sum(r.fell for r in results)} of {len(results)} |"
+            f"| {episode} | {round_cells} | {kept} | {scored(run_dir, episode, terrain, seeds)} |"
         )
-    if args.quick:
-        print(SMOKE_TEST)
 
 
 def tiny_run(root: Path) -> Path:

@@ -99,3 +99,10 @@ def test_update_profile_of_the_walker_learner_counts_four_updates_per_frame():
     done = run_script("update_profile.py", "--quick", "--walker", "--no-sb3")
     assert done.returncode == 0, done.stderr[-3000:]
     assert "ceiling, 4 update(s)' matrix products + env step per frame" in done.stdout
+
+
+def test_selection_replay_scores_every_candidate_with_score_all():
+    done = run_script("selection_replay.py", "--quick", "--score-all")
+    assert done.returncode == 0, done.stderr[-3000:]
+    rows = [line for line in done.stdout.splitlines() if line.startswith("| ") and "yes" in line]
+    assert rows, done.stdout[-2000:]  # the first candidate is always kept
