@@ -332,9 +332,9 @@ class CheckpointConfig:
     # fifth, an actor that fell in 0 of 100 evaluation episodes rather than 6 (docs/results.md).
     best_eval_episodes: int = 10
     # Also write a checkpoint of the run at every actor scored for best.pt, kept or not (what
-    # best.pt holds when it keeps one; 6-7 MB each), named checkpoints/candidates/
-    # episode_<n>.pt after its training episode, so that other ways of choosing best.pt can
-    # be tried on them afterwards (python eval.py checkpoint=FILE).
+    # best.pt holds when it keeps one; 6-7 MB each), as checkpoints/candidates/episode_<n>.pt
+    # (n: its training episode), so that other ways of choosing best.pt can be tried on them
+    # afterwards (scripts/selection_replay.py; python eval.py checkpoint=FILE).
     keep_candidates: bool = False
 
     def __post_init__(self) -> None:
