@@ -366,6 +366,7 @@ TRAIN_FREE = {
     "wandb.group",
     "wandb.tags",
     "checkpoint.save_buffer",
+    "checkpoint.keep_candidates",
     "resume",  # resume_run checks the directory itself
 }
 EVAL_OUT_OF_RANGE = {
