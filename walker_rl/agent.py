@@ -124,11 +124,12 @@ class TD3Agent:
         self._value_loss, self._actor_loss = self.loss.value_loss, self.loss.actor_loss
         # what the losses read of a batch; the rest (a sampler's "index", "td_error") stays
         # out, or the compiled graphs would guard on it: an index that is a view of another
-        # tensor in one batch and not in the next would recompile them
-        self._loss_keys = (
-            *self.loss.in_keys,
-            self.loss.tensor_keys.priority_weight,
-            ("collector", "mask"),
+        # tensor in one batch and not in the next would recompile them. Sorted: in_keys comes
+        # out of a set, in another order in each process, and the graphs' inputs follow the
+        # order (inductor's on-disk cache would miss in every new process)
+        keys = [*self.loss.in_keys, self.loss.tensor_keys.priority_weight, ("collector", "mask")]
+        self._loss_keys = tuple(
+            sorted(keys, key=lambda key: (key,) if isinstance(key, str) else key)
         )
         if compile_batch_step < 1:
             raise ValueError(f"compile_batch_step={compile_batch_step}: must be >= 1")
