@@ -30,6 +30,7 @@ from pathlib import Path
 import torch
 
 from walker_rl.bench import SMOKE_TEST
+from walker_rl.bookkeeping import candidate_path
 from walker_rl.checkpoint import load_checkpoint
 from walker_rl.evaluation import actor_from_checkpoint, run_episodes
 from walker_rl.selection import BestActorSelector
@@ -50,9 +51,7 @@ def replay(run_dir: Path, rounds: list[dict], terrain: str, episodes: int) -> tu
         kept, chosen = [], None
         for row in rounds:
             episode = int(row["episode"])
-            state = load_checkpoint(
-                run_dir / "checkpoints" / "candidates" / f"episode_{episode}.pt"
-            )
+            state = load_checkpoint(candidate_path(run_dir / "checkpoints", episode))
             keep = selector.keep(
                 actor_from_checkpoint(state), episode, int(row["frames"]), float(row["avg10"])
             )
@@ -81,7 +80,7 @@ def main() -> None:
         args.run_dir, args.episodes, args.eval_episodes = tiny_run(Path(scratch.name)), [2, 3], 2
     elif args.run_dir is None:
         parser.error("RUN_DIR is required (or --quick)")
-    if not (args.run_dir / "checkpoints" / "candidates").is_dir():
+    if not candidate_path(args.run_dir / "checkpoints", 0).parent.is_dir():
         sys.exit(
             f"error: {args.run_dir}: no checkpoints/candidates/ (train it with "
             "checkpoint.keep_candidates=true)"
@@ -110,7 +109,7 @@ def main() -> None:
 
 def scored(run_dir: Path, episode: int, terrain: str, seeds: range) -> str:
     """Table cells of the candidate of ``episode`` on ``seeds``: mean, min and falls."""
-    state = load_checkpoint(run_dir / "checkpoints" / "candidates" / f"episode_{episode}.pt")
+    state = load_checkpoint(candidate_path(run_dir / "checkpoints", episode))
     results, _ = run_episodes(actor_from_checkpoint(state), terrain, seeds)
     returns = [r.episode_return for r in results]
     falls = sum(r.fell for r in results)

@@ -46,9 +46,6 @@ from walker_rl.schedules import ScheduleHook
 from walker_rl.selection import BestActorSelector
 from walker_rl.transforms import MinRewardClip
 
-# checkpoints/ subfolder of checkpoint.keep_candidates's checkpoints
-CANDIDATES = "candidates"
-
 
 @dataclass(frozen=True)
 class FinishedEpisode:
@@ -84,6 +81,11 @@ def finished_episodes(batch: TensorDictBase, frames: int) -> list[FinishedEpisod
 
 def parameters_finite(agent: TD3Agent) -> bool:
     return all(bool(torch.isfinite(p).all()) for p in agent.loss.parameters())
+
+
+def candidate_path(checkpoints: Path, episode: int) -> Path:
+    """Where ``checkpoint.keep_candidates`` writes the run at the actor of ``episode``."""
+    return checkpoints / "candidates" / f"episode_{episode}.pt"
 
 
 class Bookkeeping:
@@ -247,16 +249,16 @@ class Bookkeeping:
             if kept:
                 summary.best_score, summary.best_episode = self.selector.best_score, n
                 self.cap_once_walking(n)  # before the save, so best.pt records the cap
-            if kept and parameters_finite(self.agent):  # else the next update's check stops it
-                save_checkpoint(
-                    self.checkpoints / "best.pt", self.checkpoint_state(frames, update_credit)
-                )
-            if self.cfg.checkpoint.keep_candidates and parameters_finite(self.agent):
-                (self.checkpoints / CANDIDATES).mkdir(exist_ok=True)
-                save_checkpoint(
-                    self.checkpoints / CANDIDATES / f"episode_{n}.pt",
-                    self.checkpoint_state(frames, update_credit),
-                )
+            keep_candidate = self.cfg.checkpoint.keep_candidates
+            if not (kept or keep_candidate) or not parameters_finite(self.agent):
+                return  # a non-finite state: the next update's check stops the run
+            state = self.checkpoint_state(frames, update_credit)
+            if kept:
+                save_checkpoint(self.checkpoints / "best.pt", state)
+            if keep_candidate:
+                path = candidate_path(self.checkpoints, n)
+                path.parent.mkdir(exist_ok=True)
+                save_checkpoint(path, state)
 
     def cap_once_walking(self, n: int) -> None:
         """With ``schedule.walking_sigma_a`` or ``schedule.walking_lr``: once a kept actor
