@@ -36,6 +36,7 @@ FIGURES = {
     "sb3_fps_default_updates_per_frame",
     "default_fork_loop_fps",
     "short_run_seconds_eager",
+    "short_run_seconds_default",
     "short_run_seconds_compiled_cold",
     "short_run_seconds_compiled_warm",
     "flops_per_update_b100",
@@ -69,6 +70,7 @@ RATIOS = {
     "default_loop_vs_sb3_same_updates_per_frame",
     "default_fork_loop_vs_default_loop",
     "collection_share_of_default_loop",
+    "short_run_default_vs_eager",
     "short_run_compiled_cold_vs_eager",
     "short_run_compiled_warm_vs_eager",
     "update_gflops_vs_matmul_peak",
@@ -139,37 +141,42 @@ def test_only_samplers_runs_that_section_alone(tmp_path):
         assert 0 < result["figures"][f"sampler_{name}_acceptance"] <= 1
 
 
-def test_short_runs_alternate_the_kinds_and_give_each_round_a_fresh_cache(monkeypatch):
+def test_short_runs_alternate_the_kinds_and_give_each_round_fresh_caches(monkeypatch):
     """What ``--only short_run`` records, with each whole train.py process replaced by a
-    fixed duration (the processes themselves: the inductor cache test below)."""
-    caches: list[str | None] = []
-    durations = {"eager": 10.0, "compiled_cold": 12.5, "compiled_warm": 8.0}
+    fixed duration (the processes themselves: the tests below)."""
+    calls: list[tuple[str, str]] = []
+    durations = {"eager": 10.0, "default": 10.5, "compiled_cold": 12.5, "compiled_warm": 8.0}
 
-    def seconds(s, cache_dir):
-        kind = (
-            "eager"
-            if cache_dir is None
-            else "compiled_warm"
-            if cache_dir in caches
-            else "compiled_cold"
-        )
-        caches.append(cache_dir)
-        return durations[kind] + len(caches) / 100  # later rounds slower: medians differ
+    def seconds(s, kind, cache_dir):
+        calls.append((kind, cache_dir))
+        return durations[kind] + len(calls) / 100  # later rounds slower: medians differ
 
     monkeypatch.setattr(end_to_end, "short_run_seconds", seconds)
     from walker_rl.bench.__main__ import run_all
 
     result = run_all(BenchSettings(e2e_repeats=3), log=lambda line: None, sections=("short_run",))
-    assert caches[0::3] == [None] * 3  # eager first in each round
-    assert caches[1::3] == caches[2::3]  # the warm run uses the cache its cold run filled
-    assert len(set(caches[1::3])) == 3  # and each round starts from an empty one
+    kinds = [kind for kind, _ in calls]
+    assert kinds == ["eager", "default", "compiled_cold", "compiled_warm"] * 3
+    caches = [cache for _, cache in calls]
+    assert caches[2::4] == caches[3::4]  # the warm run uses the cache its cold run filled
+    assert len(set(caches[1::4]) | set(caches[2::4])) == 6  # the rest start from empty ones
+    assert not set(caches[1::4]) & set(caches[2::4])
     assert result["figures"] == {
-        "short_run_seconds_eager": 10.04,  # the middle of 10.01, 10.04, 10.07
-        "short_run_seconds_compiled_cold": 12.55,
-        "short_run_seconds_compiled_warm": 8.06,
+        "short_run_seconds_eager": 10.05,  # the middle of 10.01, 10.05, 10.09
+        "short_run_seconds_default": 10.56,
+        "short_run_seconds_compiled_cold": 12.57,
+        "short_run_seconds_compiled_warm": 8.08,
     }
     assert set(result["ratios"]) == SHORT_RUN_RATIOS
-    assert result["ratios"]["short_run_compiled_cold_vs_eager"] == pytest.approx(10.04 / 12.55)
+    assert result["ratios"]["short_run_compiled_cold_vs_eager"] == pytest.approx(10.05 / 12.57)
+
+
+def test_a_default_run_as_short_as_the_benchmarks_runs_eager(tmp_path):
+    """At the benchmark's few frames ``python train.py`` itself runs eager (fewer frames than
+    compile_min_frames): it leaves inductor's cache empty, which the compiled kinds fill (the
+    cache test below)."""
+    assert end_to_end.short_run_seconds(BenchSettings(e2e_frames=150), "default", str(tmp_path))
+    assert not list(tmp_path.rglob("*"))
 
 
 def test_help_and_the_ratios_of_sections_not_run():
@@ -387,10 +394,10 @@ def test_a_second_compiled_run_reuses_the_first_runs_inductor_cache(tmp_path):
     def cached_graphs() -> set[str]:
         return {path.name for path in (tmp_path / "fxgraph").rglob("*") if path.is_file()}
 
-    assert end_to_end.short_run_seconds(settings, str(tmp_path)) > 0
+    assert end_to_end.short_run_seconds(settings, "compiled_cold", str(tmp_path)) > 0
     first = cached_graphs()
     assert first, "the first compiled run wrote no graph into inductor's cache"
-    assert end_to_end.short_run_seconds(settings, str(tmp_path)) > 0
+    assert end_to_end.short_run_seconds(settings, "compiled_warm", str(tmp_path)) > 0
     assert cached_graphs() == first
 
 

@@ -117,9 +117,13 @@ def test_the_runs_behind_the_readme_ran_the_default(folder, seed):
     composed = dataclasses.asdict(compose_train_config(overrides))
     for config in (recorded, composed):
         config.pop("progress")
-    for (group, key), off in ADDED_SINCE.items():
-        if key not in recorded[group]:  # a run older than the key ran with it off
-            assert composed[group].pop(key) == off, f"{group}.{key}"
+    for path, off in ADDED_SINCE.items():
+        *groups, key = path
+        recorded_group, composed_group = recorded, composed
+        for group in groups:
+            recorded_group, composed_group = recorded_group[group], composed_group[group]
+        if key not in recorded_group:  # a run older than the key ran with it off
+            assert composed_group.pop(key) == off, ".".join(path)
     assert recorded == composed
 
 
@@ -133,6 +137,8 @@ ADDED_SINCE = {
     ("agent", "exploration_noise"): "gaussian",
     ("agent", "noise_exponent"): 1.0,
     ("checkpoint", "keep_candidates"): False,
+    # the runs were far longer than this, so they compiled as compile_min_frames=5000 would
+    ("compile_min_frames",): 5000,
 }
 
 
@@ -283,6 +289,7 @@ TRAIN_OUT_OF_RANGE = {
     "frames_per_batch": ["0"],
     "compile_backend": ["tvm"],
     "compile_batch_step": ["0"],
+    "compile_min_frames": ["-1"],
     "env.terrain": ["moon"],
     "env.min_reward": ["5"],
     "env.recipe.lr": ["0"],

@@ -16,7 +16,7 @@ from walker_rl.compiling import inductor_failure
 from walker_rl.compose import compose_train_config
 from walker_rl.rng import rng_state, seed_everything, set_rng_state, training_rng_kept
 from walker_rl.run_log import EPISODE_COLUMNS
-from walker_rl.training import train
+from walker_rl.training import planned_frames, train
 
 
 def read_rows(run_dir):
@@ -60,15 +60,42 @@ def check_run_dir(run_dir, terrain):
 @pytest.mark.parametrize("device", DEVICES)
 @pytest.mark.parametrize("terrain", ["normal", "hardcore"])
 def test_train_py_writes_a_complete_run_directory(terrain, device, tmp_path):
-    # the default as it is, compiled losses and best.pt scoring included
+    # the default as it is, compiled losses (compile_min_frames=0: even so short a run) and
+    # best.pt scoring included
     default = [option for option in TINY if option != "compile=false"]
     result = run_train(
-        *default, "total_frames=400", f"env={terrain}", f"device={device}", run_dir=tmp_path / "run"
+        *default,
+        "total_frames=400",
+        "compile_min_frames=0",
+        f"env={terrain}",
+        f"device={device}",
+        run_dir=tmp_path / "run",
     )
     assert ("running eager" in result.stderr) == (inductor_failure() is not None)
     check_run_dir(tmp_path / "run", terrain)
     config = yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())
     assert config["compile"] and config["agent"]["updates_per_frame"] == 4
+
+
+def test_a_run_shorter_than_compile_min_frames_runs_eager(tmp_path):
+    default = [option for option in TINY if option != "compile=false"]
+    result = run_train(*default, "total_frames=300", run_dir=tmp_path / "run")
+    assert "fewer than compile_min_frames=5000: running eager" in result.stderr
+    assert read_rows(tmp_path / "run")
+
+
+@pytest.mark.parametrize(
+    ("overrides", "done", "planned"),
+    [
+        (["total_frames=300000"], (0, 0), 300_000),
+        (["total_frames=300000", "total_episodes=10"], (0, 0), 16_000),
+        (["total_frames=3000", "total_episodes=10"], (0, 0), 3_000),
+        (["total_frames=300000", "total_episodes=10"], (2_000, 8), 3_200),
+        (["total_frames=3000"], (3_000, 4), 0),
+    ],
+)
+def test_planned_frames_is_what_the_run_has_left_at_most(overrides, done, planned):
+    assert planned_frames(compose_train_config(overrides), *done) == planned
 
 
 def test_hardcore_with_cosine_schedules_runs(tmp_path):

@@ -364,6 +364,11 @@ class TrainConfig:
     # masked out of the losses) up to a multiple of this, so that a batch-size schedule
     # compiles one graph per this many sizes rather than one per size
     compile_batch_step: int = 32
+    # with compile, a run planned for fewer frames than this (total_frames, or total_episodes
+    # at the env's 1,600 steps each if that is fewer; on resume, what is left) runs eager: in
+    # so few frames the faster updates do not win back the compiling (a first compiled
+    # 2,000-frame run was 5% slower than eager, docs/benchmarks.md); 0 always compiles
+    compile_min_frames: int = 5000
     progress: bool = True  # tqdm progress bar on stderr
     env: EnvConfig = field(default_factory=EnvConfig)
     agent: AgentConfig = field(default_factory=AgentConfig)
@@ -402,6 +407,7 @@ class TrainConfig:
             )
         _one_of("compile_backend", self.compile_backend, COMPILE_BACKENDS)
         _at_least("compile_batch_step", self.compile_batch_step, 1)
+        _at_least("compile_min_frames", self.compile_min_frames, 0)
         batch_end = self.schedule.batch_size.end
         if batch_end is not None and batch_end > self.replay.capacity:
             raise ConfigError(

@@ -34,6 +34,7 @@ MAY_CHANGE = (
     "compile",
     "compile_backend",
     "compile_batch_step",
+    "compile_min_frames",
     "checkpoint.every_episodes",
     "checkpoint.save_buffer",
     "checkpoint.best_eval_episodes",

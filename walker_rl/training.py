@@ -10,6 +10,7 @@ checkpoints.
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
@@ -21,7 +22,7 @@ from walker_rl.bookkeeping import Bookkeeping, finished_episodes
 from walker_rl.buffer_dump import load_buffer
 from walker_rl.compiling import compile_or_fall_back
 from walker_rl.config import TrainConfig, resolve_device
-from walker_rl.envs import episode_seeder, make_env, reward_clip_of
+from walker_rl.envs import MAX_EPISODE_STEPS, episode_seeder, make_env, reward_clip_of
 from walker_rl.knobs import make_knobs, read_knobs
 from walker_rl.networks import xavier_reinit_
 from walker_rl.replay import is_prioritized, make_replay_buffer, n_step_return_of
@@ -52,6 +53,31 @@ def check_finite(losses: dict[str, torch.Tensor], episode: int, frame: int) -> N
                 f"non-finite {name}={float(value):g} at episode {episode}, frame {frame}; "
                 "checkpoints keep the last finite weights (try a smaller agent.lr)"
             )
+
+
+def planned_frames(cfg: TrainConfig, frames: int = 0, episodes: int = 0) -> int:
+    """The most frames a run that has played ``frames`` in ``episodes`` episodes has left:
+    ``total_frames``, or ``total_episodes`` at the env's longest episode if that ends first."""
+    left = cfg.total_frames - frames
+    if cfg.total_episodes is not None:
+        left = min(left, (cfg.total_episodes - episodes) * MAX_EPISODE_STEPS)
+    return max(left, 0)
+
+
+def _compiles(cfg: TrainConfig, frames: int, episodes: int) -> bool:
+    """``compile``, unless the run has too few frames left to win the compiling back."""
+    if not cfg.compile:
+        return False
+    left = planned_frames(cfg, frames, episodes)
+    if left < cfg.compile_min_frames:
+        print(
+            f"note: compile=true: at most {left:,} frames to run, fewer than "
+            f"compile_min_frames={cfg.compile_min_frames}: running eager "
+            "(compile_min_frames=0 compiles any run)",
+            file=sys.stderr,
+        )
+        return False
+    return compile_or_fall_back(True, cfg.compile_backend)
 
 
 def _should_stop(cfg: TrainConfig, frames: int, episodes: int, tracker: EpisodeTracker) -> bool:
@@ -105,7 +131,10 @@ def train(
     run_dir = Path(run_dir)
     (run_dir / "checkpoints").mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(cfg.threads)
-    compile_losses = compile_or_fall_back(cfg.compile, cfg.compile_backend)
+    done = (
+        (0, 0) if resume is None else (resume["progress"]["frames"], resume["summary"]["episodes"])
+    )
+    compile_losses = _compiles(cfg, *done)
     seed_everything(cfg.seed)
     device = resolve_device(cfg.device)
 

@@ -72,7 +72,9 @@ def default_loop_frames_per_second(s: BenchSettings, agent: str = "td3") -> floa
     scoring), at the benchmark's sizes, timed as ``train_loop_frames_per_second`` times its
     loop; ``agent="fork"`` runs ``python train.py agent=fork``, the same recipe with
     TD3-FORK's losses."""
-    overrides = [*default_recipe_overrides(s), f"agent={agent}"]
+    # compile_min_frames=0: the benchmark's few frames stand for a long run's steady loop,
+    # which compiles (a run as short as the benchmark's runs eager: short_runs below)
+    overrides = [*default_recipe_overrides(s), f"agent={agent}", "compile_min_frames=0"]
     return _steady_frames_per_second(compose_train_config(overrides))
 
 
@@ -179,27 +181,34 @@ def sb3_frames_per_second(s: BenchSettings, updates_per_frame: int = 1) -> float
 
 
 TRAIN_SCRIPT = Path(__file__).resolve().parents[2] / "train.py"
-SHORT_RUN_KINDS = ("eager", "compiled_cold", "compiled_warm")
+# what each kind of short run adds to the default recipe's overrides
+SHORT_RUN_OVERRIDES = {
+    "eager": ["compile=false"],
+    # python train.py as it is: at fewer frames than compile_min_frames it runs eager
+    "default": [],
+    # compiled whatever its length: a machine's first run (empty inductor cache), a later one
+    "compiled_cold": ["compile_min_frames=0"],
+    "compiled_warm": ["compile_min_frames=0"],
+}
+SHORT_RUN_KINDS = tuple(SHORT_RUN_OVERRIDES)
 
 
-def short_run_seconds(s: BenchSettings, cache_dir: str | None) -> float | None:
+def short_run_seconds(s: BenchSettings, kind: str, cache_dir: str) -> float | None:
     """Wall seconds of a whole ``python train.py total_frames=<s.e2e_frames>`` process, the
-    default recipe at the benchmark's sizes, start-up and compiling included: what a user
-    waits for a short run. ``cache_dir`` is inductor's on-disk cache (``TORCHINDUCTOR_CACHE_DIR``)
-    for a compiled run, empty for a first run on a machine and filled by the runs before it;
-    None runs eager (``compile=false``). None where ``train.py`` is not beside the package.
+    default recipe at the benchmark's sizes with ``SHORT_RUN_OVERRIDES[kind]``, start-up and
+    compiling included: what a user waits for a short run. ``cache_dir`` is inductor's
+    on-disk cache (``TORCHINDUCTOR_CACHE_DIR``), empty for a machine's first compiled run and
+    filled by the runs before it. None where ``train.py`` is not beside the package.
     """
     if not TRAIN_SCRIPT.exists():
         return None
-    environment = dict(os.environ)
-    if cache_dir is not None:
-        environment["TORCHINDUCTOR_CACHE_DIR"] = cache_dir
+    environment = {**os.environ, "TORCHINDUCTOR_CACHE_DIR": cache_dir}
     with tempfile.TemporaryDirectory() as run_dir:
         command = [
             sys.executable,
             str(TRAIN_SCRIPT),
             *default_recipe_overrides(s),
-            f"compile={cache_dir is not None}".lower(),
+            *SHORT_RUN_OVERRIDES[kind],
             f"hydra.run.dir={run_dir}/run",
         ]
         start = time.perf_counter()
@@ -211,16 +220,17 @@ def short_run_seconds(s: BenchSettings, cache_dir: str | None) -> float | None:
 
 
 def short_runs(s: BenchSettings) -> dict[str, float | None]:
-    """Median wall seconds of ``short_run_seconds`` over ``s.e2e_repeats`` rounds, by kind:
-    eager; compiled with an empty inductor cache (a first run); compiled again with the cache
-    the cold run left (every later run on that machine). The kinds alternate, so that a slow
-    spell hits them all."""
+    """Median wall seconds of ``short_run_seconds`` over ``s.e2e_repeats`` rounds, by kind, in
+    turn so that a slow spell hits them all: eager; ``python train.py`` as it is, on an empty
+    inductor cache (a machine's first run); compiled on an empty cache; compiled again on the
+    cache that run filled (every later run on that machine)."""
     seconds: dict[str, list[float | None]] = {kind: [] for kind in SHORT_RUN_KINDS}
     for _ in range(s.e2e_repeats):
-        with tempfile.TemporaryDirectory() as cache_dir:
-            seconds["eager"].append(short_run_seconds(s, None))
-            seconds["compiled_cold"].append(short_run_seconds(s, cache_dir))
-            seconds["compiled_warm"].append(short_run_seconds(s, cache_dir))
+        with tempfile.TemporaryDirectory() as first, tempfile.TemporaryDirectory() as compiled:
+            caches = {"eager": first, "default": first, "compiled_cold": compiled}
+            caches["compiled_warm"] = compiled
+            for kind in SHORT_RUN_KINDS:
+                seconds[kind].append(short_run_seconds(s, kind, caches[kind]))
     return {
         kind: None if None in values else statistics.median(values)
         for kind, values in seconds.items()
