@@ -367,7 +367,7 @@ class TrainConfig:
     # with compile, a run planned for fewer frames than this (total_frames, or total_episodes
     # at the env's 1,600 steps each if that is fewer; on resume, what is left) runs eager: in
     # so few frames the faster updates do not win back the compiling (a first compiled
-    # 2,000-frame run was 5% slower than eager, docs/benchmarks.md); 0 always compiles
+    # 2,000-frame run was 14% slower than eager, docs/benchmarks.md); 0 always compiles
     compile_min_frames: int = 5000
     progress: bool = True  # tqdm progress bar on stderr
     env: EnvConfig = field(default_factory=EnvConfig)
