@@ -99,12 +99,22 @@ PROTOCOL_KEYS = (
 
 # seeds 10 and 11 also kept every best.pt candidate (training is the same either way: tested)
 KEPT_CANDIDATES = ("checkpoint.keep_candidates=true",)
+# the runs on to Gym's "solved": no early stop at the first 300, 250 episodes at most
+SOLVED_KEYS = (
+    "seed={seed}",
+    "total_episodes=250",
+    "progress=false",
+    "threads=1",
+    "checkpoint.save_buffer=true",
+    *KEPT_CANDIDATES,
+)
 
 
 @pytest.mark.parametrize(
     ("folder", "seed"),
     [("walker_walking_lr", seed) for seed in range(5)]
-    + [("walker_walking_lr_more", seed) for seed in range(5, 12)],
+    + [("walker_walking_lr_more", seed) for seed in range(5, 12)]
+    + [("walker_solved", seed) for seed in range(4)],
 )
 def test_the_runs_behind_the_readme_ran_the_default(folder, seed):
     """README's first lines quote these runs: each run's config.yaml is what ``python
@@ -112,8 +122,11 @@ def test_the_runs_behind_the_readme_ran_the_default(folder, seed):
     bar, either way)."""
     run_config = ROOT / "results" / folder / f"seed{seed}" / "config.yaml"
     recorded = OmegaConf.to_container(OmegaConf.load(run_config), resolve=True)
-    overrides = [key.format(seed=seed) for key in PROTOCOL_KEYS]
-    overrides += list(KEPT_CANDIDATES) if seed >= 10 else []
+    if folder == "walker_solved":
+        keys = SOLVED_KEYS
+    else:
+        keys = PROTOCOL_KEYS + (KEPT_CANDIDATES if seed >= 10 else ())
+    overrides = [key.format(seed=seed) for key in keys]
     composed = dataclasses.asdict(compose_train_config(overrides))
     for config in (recorded, composed):
         config.pop("progress")
