@@ -22,7 +22,6 @@ from walker_rl.config import TERRAINS
 from walker_rl.transforms import MinRewardClip
 
 ENV_ID = "BipedalWalker-v3"
-MAX_EPISODE_STEPS = gym.spec(ENV_ID).max_episode_steps  # 1,600 on either terrain
 FALL_REWARD = -100.0  # what BipedalWalker gives when the hull touches the ground
 RAW_REWARD = "raw_reward"  # the environment's own reward, copied before clipping
 RAW_RETURN = "raw_return"  # running sum of RAW_REWARD over the episode

@@ -21,8 +21,8 @@ from walker_rl.agent import TD3Agent, make_agent
 from walker_rl.bookkeeping import Bookkeeping, finished_episodes
 from walker_rl.buffer_dump import load_buffer
 from walker_rl.compiling import compile_or_fall_back
-from walker_rl.config import TrainConfig, resolve_device
-from walker_rl.envs import MAX_EPISODE_STEPS, episode_seeder, make_env, reward_clip_of
+from walker_rl.config import EPISODE_TIME_LIMIT, TrainConfig, resolve_device
+from walker_rl.envs import episode_seeder, make_env, reward_clip_of
 from walker_rl.knobs import make_knobs, read_knobs
 from walker_rl.networks import xavier_reinit_
 from walker_rl.replay import is_prioritized, make_replay_buffer, n_step_return_of
@@ -60,7 +60,7 @@ def planned_frames(cfg: TrainConfig, frames: int = 0, episodes: int = 0) -> int:
     ``total_frames``, or ``total_episodes`` at the env's longest episode if that ends first."""
     left = cfg.total_frames - frames
     if cfg.total_episodes is not None:
-        left = min(left, (cfg.total_episodes - episodes) * MAX_EPISODE_STEPS)
+        left = min(left, (cfg.total_episodes - episodes) * EPISODE_TIME_LIMIT)
     return max(left, 0)
 
 

@@ -227,8 +227,12 @@ def short_runs(s: BenchSettings) -> dict[str, float | None]:
     seconds: dict[str, list[float | None]] = {kind: [] for kind in SHORT_RUN_KINDS}
     for _ in range(s.e2e_repeats):
         with tempfile.TemporaryDirectory() as first, tempfile.TemporaryDirectory() as compiled:
-            caches = {"eager": first, "default": first, "compiled_cold": compiled}
-            caches["compiled_warm"] = compiled
+            caches = {
+                "eager": first,
+                "default": first,
+                "compiled_cold": compiled,
+                "compiled_warm": compiled,
+            }
             for kind in SHORT_RUN_KINDS:
                 seconds[kind].append(short_run_seconds(s, kind, caches[kind]))
     return {
