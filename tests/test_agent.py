@@ -339,3 +339,51 @@ def test_actor_from_checkpoint_rebuilds_the_layer_norm_actor(env, actor_layer_no
     state["config"]["agent"]["actor_layer_norm"] = not actor_layer_norm
     with pytest.raises(CheckpointError, match="usable actor"):
         actor_from_checkpoint(state)
+
+
+AVERAGED = AgentConfig(hidden_sizes=[32, 24], acting_average_frames=50, policy_delay=1)
+
+
+def test_the_collector_acts_with_the_average_which_follows_the_actor(env, batch):
+    agent = TD3Agent(24, env.action_spec, AVERAGED)
+    acting = agent.exploration_policy[0]
+    assert acting is agent.acting_average.module and acting is not agent.actor
+    start = [p.clone() for p in acting.parameters()]
+    assert all(torch.equal(a, b) for a, b in zip(start, agent.actor.parameters(), strict=True))
+    agent.update(batch)  # one actor update: the average moves 1/50 of the way
+    for before, online, average in zip(
+        start, agent.actor.parameters(), acting.parameters(), strict=True
+    ):
+        assert not torch.equal(online, before)
+        assert torch.allclose(average, before + (online - before) / 50, atol=1e-7)
+    assert not any(p.requires_grad for p in acting.parameters())
+
+
+def test_reinit_actor_restarts_the_average_from_the_new_draw(env, batch):
+    agent = TD3Agent(24, env.action_spec, AVERAGED)
+    agent.update(batch)
+    agent.reinit_actor()
+    pairs = zip(agent.actor.parameters(), agent.acting_average.module.parameters(), strict=True)
+    assert all(torch.equal(online, average) for online, average in pairs)
+
+
+def test_the_average_is_saved_and_restored_with_the_agent(env, batch):
+    agent = TD3Agent(24, env.action_spec, AVERAGED)
+    for _ in range(3):
+        agent.update(batch)
+    restored = TD3Agent(24, env.action_spec, AVERAGED)
+    restored.load_state_dict(agent.state_dict())
+    pairs = zip(
+        agent.acting_average.module.parameters(),
+        restored.acting_average.module.parameters(),
+        strict=True,
+    )
+    assert all(torch.equal(a, b) for a, b in pairs)
+    # a checkpoint of a run without the average starts it from the restored actor
+    plain = TD3Agent(24, env.action_spec, HP)
+    plain.update(batch)
+    late = TD3Agent(24, env.action_spec, AVERAGED)
+    late.load_state_dict(plain.state_dict())
+    pairs = zip(plain.actor.parameters(), late.acting_average.module.parameters(), strict=True)
+    assert all(torch.equal(a, b) for a, b in pairs)
+    assert "acting_average" not in plain.state_dict()

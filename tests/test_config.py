@@ -152,6 +152,7 @@ ADDED_SINCE = {
     ("checkpoint", "keep_candidates"): False,
     # the runs were far longer than this, so they compiled as compile_min_frames=5000 would
     ("compile_min_frames",): 5000,
+    ("agent", "acting_average_frames"): 0,
 }
 
 
@@ -335,6 +336,7 @@ TRAIN_OUT_OF_RANGE = {
     "agent.learning_starts": ["-1", "2000000"],
     "agent.random_init_episodes": ["-1"],
     "agent.critic_loss": ["l1"],
+    "agent.acting_average_frames": ["-1"],
     "agent.kind": ["sac"],
     "agent.exploration_noise": ["pink"],
     "agent.noise_exponent": ["-1", "inf"],

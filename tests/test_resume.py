@@ -80,6 +80,19 @@ def test_a_run_with_colored_noise_resumes_to_the_same_episodes(tmp_path):
         assert torch.equal(value, b["agent"]["loss"][key]), key
 
 
+def test_a_run_acting_with_the_weight_average_resumes_to_the_same_episodes(tmp_path):
+    whole, split = whole_and_resumed(
+        *SMALL, "agent.acting_average_frames=200", "agent.random_init_episodes=2", tmp_path=tmp_path
+    )
+    rows_a, rows_b = episodes(whole), episodes(split)
+    assert [r["return"] for r in rows_a] == [r["return"] for r in rows_b]
+    a = load_checkpoint(whole / "checkpoints" / "last.pt")["agent"]
+    b = load_checkpoint(split / "checkpoints" / "last.pt")["agent"]
+    for key, value in a["acting_average"].items():
+        assert torch.equal(value, b["acting_average"][key]), key
+        assert not torch.equal(value, a["loss"][f"actor_network_params.{key}"]), key
+
+
 def files_of(directory: Path) -> dict[str, bytes]:
     """Every file under ``directory`` and its bytes."""
     return {

@@ -16,6 +16,7 @@ from torchrl.data import TensorSpec
 from torchrl.modules import AdditiveGaussianModule
 from torchrl.objectives import ValueEstimators
 
+from walker_rl.acting_average import ActingAverage, average_fraction
 from walker_rl.compiling import compile_loss
 from walker_rl.config import DEFAULT_COMPILE_BACKEND, AgentConfig
 from walker_rl.exploration import ColoredNoiseModule
@@ -26,7 +27,7 @@ from walker_rl.fork import (
     make_system_network,
 )
 from walker_rl.losses import FirstCriticTD3Loss
-from walker_rl.networks import make_actor, make_critic
+from walker_rl.networks import make_actor, make_critic, xavier_reinit_
 from walker_rl.target_update import make_soft_update
 
 
@@ -110,7 +111,10 @@ class TD3Agent:
         self.loss.make_value_estimator(ValueEstimators.TD0, gamma=config.gamma)
         self.target_updater = make_soft_update(self.loss, config.tau)
         self.exploration = make_exploration_noise(action_spec, config, self.device)
-        self.exploration_policy = TensorDictSequential(self.actor, self.exploration)
+        # the policy the collector runs: the actor, or a moving average of its weights
+        self.acting_average = ActingAverage(self.actor) if config.acting_average_frames else None
+        acting = self.actor if self.acting_average is None else self.acting_average.module
+        self.exploration_policy = TensorDictSequential(acting, self.exploration)
         # fused Adam: one kernel per step; about 10% faster updates than foreach here
         self.actor_optimizer = torch.optim.Adam(
             list(self.loss.actor_network_params.values(True, True)), lr=config.lr, fused=True
@@ -173,9 +177,23 @@ class TD3Agent:
             loss_actor.backward()
             self.actor_optimizer.step()
             self.target_updater.step()
+            if self.acting_average is not None:
+                self.acting_average.step(
+                    average_fraction(
+                        self.config.acting_average_frames,
+                        self.updates_per_frame,
+                        self.config.policy_delay,
+                    )
+                )
             metrics["loss_actor"] = loss_actor.detach()
             metrics.update({name: info[name] for name in self._ACTOR_METRICS})
         return metrics
+
+    def reinit_actor(self) -> None:
+        """Redraws the actor (``xavier_reinit_``); the acting average, if any, restarts from it."""
+        xavier_reinit_(self.actor)
+        if self.acting_average is not None:
+            self.acting_average.reset()
 
     def _step_beside_critics(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
         """What else learns from every batch, after the critics and before the actor."""
@@ -186,18 +204,26 @@ class TD3Agent:
 
     def state_dict(self) -> dict:
         """Networks (online and target), optimisers and counters: all tensors and numbers."""
-        return {
+        state = {
             "loss": self.loss.state_dict(),
             "actor_optimizer": self.actor_optimizer.state_dict(),
             "critic_optimizer": self.critic_optimizer.state_dict(),
             "num_updates": self.num_updates,
         }
+        if self.acting_average is not None:
+            state["acting_average"] = self.acting_average.state_dict()
+        return state
 
     def load_state_dict(self, state: dict) -> None:
         self.loss.load_state_dict(state["loss"])
         self.actor_optimizer.load_state_dict(state["actor_optimizer"])
         self.critic_optimizer.load_state_dict(state["critic_optimizer"])
         self.num_updates = int(state["num_updates"])
+        if self.acting_average is not None:
+            if "acting_average" in state:
+                self.acting_average.load_state_dict(state["acting_average"])
+            else:  # a checkpoint of a run without it
+                self.acting_average.reset()
 
 
 class ForkAgent(TD3Agent):

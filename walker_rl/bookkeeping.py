@@ -30,7 +30,6 @@ from walker_rl.envs import CLIPPED_RETURN, FALL_REWARD, RAW_RETURN, RAW_REWARD
 from walker_rl.evaluation import actor_from_checkpoint
 from walker_rl.knobs import read_knobs
 from walker_rl.loggers import make_logger
-from walker_rl.networks import xavier_reinit_
 from walker_rl.replay import n_step_return_of
 from walker_rl.rng import rng_state, training_rng_kept
 from walker_rl.run_log import (
@@ -292,7 +291,7 @@ class Bookkeeping:
     def reinit_actor(self, n: int) -> None:
         """While ``random_init_episodes`` last, the next episode is played by a new actor."""
         if n < self.cfg.agent.random_init_episodes:
-            xavier_reinit_(self.agent.actor)
+            self.agent.reinit_actor()
 
     def save_last(self, n: int, frames: int, update_credit: float) -> None:
         """``last.pt`` every ``checkpoint.every_episodes`` episodes."""

@@ -171,6 +171,10 @@ class AgentConfig:
     # l2 (TD3's squared TD error) | huber (quadratic below 1, linear above: the loss that
     # LAP replay is paired with, so that prioritising by max(|delta|, 1) stays unbiased)
     critic_loss: str = "l2"
+    # 0: the collector acts with the online actor (TD3's). N > 0: with an exponential moving
+    # average of the actor's weights over about N env steps (walker_rl.acting_average), so
+    # that one gradient step's swing in the actor does not play a whole episode
+    acting_average_frames: int = 0
     fork: ForkConfig = field(default_factory=ForkConfig)
 
     def __post_init__(self) -> None:
@@ -196,6 +200,7 @@ class AgentConfig:
         _at_least("agent.learning_starts", self.learning_starts, 0)
         _at_least("agent.random_init_episodes", self.random_init_episodes, 0)
         _one_of("agent.critic_loss", self.critic_loss, CRITIC_LOSSES)
+        _at_least("agent.acting_average_frames", self.acting_average_frames, 0)
 
     @property
     def first_update_frame(self) -> int:

@@ -24,7 +24,6 @@ from walker_rl.compiling import compile_or_fall_back
 from walker_rl.config import EPISODE_TIME_LIMIT, TrainConfig, resolve_device
 from walker_rl.envs import episode_seeder, make_env, reward_clip_of
 from walker_rl.knobs import make_knobs, read_knobs
-from walker_rl.networks import xavier_reinit_
 from walker_rl.replay import is_prioritized, make_replay_buffer, n_step_return_of
 from walker_rl.rng import seed_everything, set_rng_state
 from walker_rl.run_log import EpisodeTracker, Summary, truncate_csv
@@ -165,7 +164,7 @@ def train(
     if resume is None:
         summary, tracker, frames, update_credit = Summary(), EpisodeTracker(), 0, 0.0
         if cfg.agent.random_init_episodes > 0:
-            xavier_reinit_(agent.actor)
+            agent.reinit_actor()
     else:
         summary, tracker, frames, update_credit = _restore(
             resume, run_dir, env, agent, schedule, knobs, buffer
