@@ -53,7 +53,7 @@ def test_unknown_group_option_is_one_line(args, expected, tmp_path):
     "script,arg,expected",
     [
         ("train.py", "total_episode=3", "total_episode: unknown key; allowed under the top "),
-        ("train.py", "agent.foo=1", "agent.foo: unknown key; allowed under agent: actor_layer"),
+        ("train.py", "agent.foo=1", "agent.foo: unknown key; allowed under agent: acting_average_"),
         ("train.py", "schedule.sigma_a.horizon=2", "schedule.sigma_a.horizon: unknown key; "),
         ("eval.py", "episode=3", "episode: unknown key; allowed under the top level: checkpoint"),
     ],
