@@ -14,7 +14,7 @@ from walker_rl.config import AgentConfig
 from walker_rl.envs import make_env
 from walker_rl.evaluation import actor_from_checkpoint
 from walker_rl.losses import FirstCriticTD3Loss
-from walker_rl.networks import make_actor, make_critic, xavier_reinit_
+from walker_rl.networks import BFloat16Linear, make_actor, make_critic, xavier_reinit_
 from walker_rl.target_update import ForeachSoftUpdate
 from walker_rl.training import STORED_KEYS
 
@@ -337,6 +337,65 @@ def test_actor_from_checkpoint_rebuilds_the_layer_norm_actor(env, actor_layer_no
         torch.testing.assert_close(actor(observations.clone())["action"], expected)
     # a checkpoint whose config does not say how its actor was built is refused, not misread
     state["config"]["agent"]["actor_layer_norm"] = not actor_layer_norm
+    with pytest.raises(CheckpointError, match="usable actor"):
+        actor_from_checkpoint(state)
+
+
+def test_bfloat16_linear_rounds_only_its_product():
+    torch.manual_seed(0)
+    dense = torch.nn.Linear(64, 48)
+    rounded = BFloat16Linear(64, 48)
+    rounded.load_state_dict(dense.state_dict())
+    assert rounded.state_dict().keys() == dense.state_dict().keys()
+    inputs = torch.randn(32, 64, requires_grad=True)
+    out = rounded(inputs)
+    expected = dense(inputs)
+    assert out.dtype == torch.float32
+    assert not torch.equal(out, expected)  # the product really was rounded
+    torch.testing.assert_close(out, expected, rtol=0.02, atol=0.02)
+    out.square().sum().backward()
+    expected.square().sum().backward()
+    assert rounded.weight.grad.dtype == torch.float32 and inputs.grad.dtype == torch.float32
+    torch.testing.assert_close(rounded.weight.grad, dense.weight.grad, rtol=0.05, atol=0.05)
+
+
+@pytest.mark.parametrize("layer_norm", [False, True])
+@pytest.mark.parametrize(
+    ("hidden_sizes", "between_hidden"), [([32], 0), ([32, 24], 1), ([32, 24, 16], 2)]
+)
+def test_bfloat16_rounds_only_the_products_between_hidden_layers(
+    hidden_sizes, between_hidden, layer_norm
+):
+    for make in (make_actor, make_critic):
+        net = make(24, 4, hidden_sizes, layer_norm=layer_norm, hidden_matmul_dtype="bfloat16")
+        linears = [m for m in net.modules() if isinstance(m, torch.nn.Linear)]
+        rounded = [isinstance(m, BFloat16Linear) for m in linears]
+        assert rounded == [False] + [True] * between_hidden + [False]
+        assert not any(isinstance(m, BFloat16Linear) for m in make(24, 4, hidden_sizes).modules())
+
+
+def test_a_bfloat16_agent_updates_and_its_checkpoint_plays_the_same_actor(env, batch):
+    hp = AgentConfig(hidden_sizes=[32, 24], hidden_matmul_dtype="bfloat16", policy_delay=1)
+    agent = TD3Agent(24, env.action_spec, hp)
+    before = [p.detach().clone() for p in agent.loss.parameters()]
+    losses = agent.update(batch[:64].clone())
+    assert all(torch.isfinite(v).all() for v in losses.values())
+    after = list(agent.loss.parameters())
+    assert all(p.dtype == torch.float32 for p in after)
+    assert any(not torch.equal(b, a) for b, a in zip(before, after, strict=True))
+    state = {
+        "observation_size": 24,
+        "action_size": 4,
+        "config": {"agent": {"hidden_sizes": [32, 24], "hidden_matmul_dtype": "bfloat16"}},
+        "agent": agent.state_dict(),
+    }
+    actor = actor_from_checkpoint(state)
+    assert any(isinstance(m, BFloat16Linear) for m in actor.modules())
+    observations = TensorDict({"observation": torch.randn(16, 24)}, [16])
+    with torch.no_grad():
+        expected = agent.actor(observations.clone())["action"]
+        assert torch.equal(actor(observations.clone())["action"], expected)
+    state["config"]["agent"]["hidden_matmul_dtype"] = "float16"
     with pytest.raises(CheckpointError, match="usable actor"):
         actor_from_checkpoint(state)
 

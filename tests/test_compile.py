@@ -27,6 +27,7 @@ from walker_rl.training import STORED_KEYS
 HP = AgentConfig(hidden_sizes=[32, 32])
 # the default recipe's learner (conf/learner/walker.yaml): LayerNorm critics, LAP's Huber loss
 WALKER_HP = AgentConfig(hidden_sizes=[32, 32], critic_layer_norm=True, critic_loss="huber")
+BFLOAT16_HP = AgentConfig(hidden_sizes=[32, 32], hidden_matmul_dtype="bfloat16")
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +51,7 @@ def flat_parameters(agent: TD3Agent) -> torch.Tensor:
 
 
 @pytest.mark.parametrize("device", DEVICES)
-@pytest.mark.parametrize("hp", [HP, WALKER_HP], ids=["td3", "walker"])
+@pytest.mark.parametrize("hp", [HP, WALKER_HP, BFLOAT16_HP], ids=["td3", "walker", "bfloat16"])
 @pytest.mark.parametrize("backend", COMPILE_BACKENDS)
 def test_compiled_update_matches_eager(normal_env, buffer, backend, hp, device):
     torch.manual_seed(0)

@@ -83,6 +83,7 @@ class TD3Agent:
             config.hidden_sizes,
             device=self.device,
             layer_norm=config.actor_layer_norm,
+            hidden_matmul_dtype=config.hidden_matmul_dtype,
         )
         critic = make_critic(
             observation_size,
@@ -90,6 +91,7 @@ class TD3Agent:
             config.hidden_sizes,
             device=self.device,
             layer_norm=config.critic_layer_norm,
+            hidden_matmul_dtype=config.hidden_matmul_dtype,
         )
         self.loss = self._make_loss(
             actor_network=self.actor,

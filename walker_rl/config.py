@@ -19,6 +19,7 @@ PRIORITISED_SAMPLERS = ("lap", "fade_lap")
 CRITIC_LOSSES = ("l2", "huber")
 AGENT_KINDS = ("td3", "fork")
 EXPLORATION_NOISES = ("gaussian", "colored")
+HIDDEN_MATMUL_DTYPES = ("float32", "bfloat16")
 SCHEDULE_KINDS = ("constant", "linear", "cosine")
 SCHEDULED_PARAMS = (
     "lr",
@@ -175,6 +176,11 @@ class AgentConfig:
     # average of the actor's weights over about N env steps (walker_rl.acting_average), so
     # that one gradient step's swing in the actor does not play a whole episode
     acting_average_frames: int = 0
+    # float32 | bfloat16: the dtype of the matrix products between hidden layers (400 -> 300) of
+    # the actor and the critics (walker_rl.networks.BFloat16Linear); parameters, gradients,
+    # Adam, the first and the last layer stay float32. bfloat16 pays on CPUs with bfloat16
+    # instructions (AVX512-BF16, AMX) and costs elsewhere
+    hidden_matmul_dtype: str = "float32"
     fork: ForkConfig = field(default_factory=ForkConfig)
 
     def __post_init__(self) -> None:
@@ -201,6 +207,7 @@ class AgentConfig:
         _at_least("agent.random_init_episodes", self.random_init_episodes, 0)
         _one_of("agent.critic_loss", self.critic_loss, CRITIC_LOSSES)
         _at_least("agent.acting_average_frames", self.acting_average_frames, 0)
+        _one_of("agent.hidden_matmul_dtype", self.hidden_matmul_dtype, HIDDEN_MATMUL_DTYPES)
 
     @property
     def first_update_frame(self) -> int:

@@ -49,6 +49,8 @@ def actor_from_checkpoint(
             state["config"]["agent"]["hidden_sizes"],
             device=device,
             layer_norm=state["config"]["agent"].get("actor_layer_norm", False),
+            # played as it was trained and scored (checkpoints before the key: float32)
+            hidden_matmul_dtype=state["config"]["agent"].get("hidden_matmul_dtype", "float32"),
         )
         prefix = "actor_network_params."  # TD3Loss holds the online actor's weights
         weights = {
@@ -57,7 +59,7 @@ def actor_from_checkpoint(
             if key.startswith(prefix)
         }
         actor.load_state_dict(weights)
-    except (KeyError, RuntimeError, TypeError) as error:
+    except (KeyError, RuntimeError, TypeError, ValueError) as error:
         raise CheckpointError(f"checkpoint does not hold a usable actor ({error})") from None
     return actor.eval()
 

@@ -5,9 +5,34 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import torch
+import torch.nn.functional as F
 from tensordict.nn import TensorDictModule
 from torch import nn
 from torchrl.modules import MLP, ValueOperator
+
+from walker_rl.config import HIDDEN_MATMUL_DTYPES
+
+
+class BFloat16Linear(nn.Linear):
+    """An ``nn.Linear`` whose matrix product runs in bfloat16; its parameters, its bias add
+    and its output stay float32.
+
+    On a CPU with bfloat16 instructions (AVX512-BF16, AMX) a 400 -> 300 product at batch 100
+    runs about 3x faster than in float32 (docs/benchmarks.md). The weights, their gradients
+    and Adam's state keep float32, so only the product's rounding (8 bits of mantissa in its
+    inputs, float32 accumulation) differs. Its ``state_dict`` is an ``nn.Linear``'s.
+
+    Args: those of ``nn.Linear``.
+
+    Example:
+        >>> layer = BFloat16Linear(4, 3)
+        >>> layer(torch.ones(2, 4)).dtype
+        torch.float32
+    """
+
+    def forward(self, input: torch.Tensor) -> torch.Tensor:
+        out = F.linear(input.to(torch.bfloat16), self.weight.to(torch.bfloat16)).to(input.dtype)
+        return out if self.bias is None else out + self.bias
 
 
 def mlp(
@@ -16,14 +41,24 @@ def mlp(
     hidden_sizes: Sequence[int],
     layer_norm: bool,
     device: str | torch.device,
+    hidden_matmul_dtype: str = "float32",
 ) -> MLP:
-    """ReLU hidden layers; with ``layer_norm`` each hidden layer is Linear -> LayerNorm -> ReLU."""
+    """ReLU hidden layers; with ``layer_norm`` each hidden layer is Linear -> LayerNorm -> ReLU.
+
+    ``hidden_matmul_dtype="bfloat16"`` makes every Linear from one hidden layer to the next a
+    ``BFloat16Linear``; the first (from the inputs) and the last (to the outputs) stay
+    float32, so observations, actions and Q-values are never rounded to bfloat16.
+    """
+    if hidden_matmul_dtype not in HIDDEN_MATMUL_DTYPES:
+        raise ValueError(
+            f"hidden_matmul_dtype={hidden_matmul_dtype!r}: one of {HIDDEN_MATMUL_DTYPES}"
+        )
     norm = (
         {"norm_class": nn.LayerNorm, "norm_kwargs": [{"normalized_shape": h} for h in hidden_sizes]}
         if layer_norm
         else {}
     )
-    return MLP(
+    net = MLP(
         in_features=in_features,
         out_features=out_features,
         num_cells=list(hidden_sizes),
@@ -31,6 +66,13 @@ def mlp(
         device=device,
         **norm,
     )
+    if hidden_matmul_dtype == "bfloat16":
+        linears = [i for i, layer in enumerate(net) if isinstance(layer, nn.Linear)]
+        for i in linears[1:-1]:
+            dense = net[i]
+            net[i] = BFloat16Linear(dense.in_features, dense.out_features, device=device)
+            net[i].load_state_dict(dense.state_dict())
+    return net
 
 
 def make_actor(
@@ -39,10 +81,12 @@ def make_actor(
     hidden_sizes: Sequence[int],
     device: str | torch.device = "cpu",
     layer_norm: bool = False,
+    hidden_matmul_dtype: str = "float32",
 ) -> TensorDictModule:
     """Deterministic policy ``observation -> action`` in [-1, 1]: ReLU hidden layers, tanh out."""
     net = nn.Sequential(
-        mlp(observation_size, action_size, hidden_sizes, layer_norm, device), nn.Tanh()
+        mlp(observation_size, action_size, hidden_sizes, layer_norm, device, hidden_matmul_dtype),
+        nn.Tanh(),
     )
     return TensorDictModule(net, in_keys=["observation"], out_keys=["action"])
 
@@ -53,6 +97,7 @@ def make_critic(
     hidden_sizes: Sequence[int],
     device: str | torch.device = "cpu",
     layer_norm: bool = False,
+    hidden_matmul_dtype: str = "float32",
 ) -> ValueOperator:
     """Q-network ``(observation, action) -> state_action_value``, linear output.
 
@@ -61,7 +106,9 @@ def make_critic(
     off the data (Ball et al. 2023, Nauman et al. 2024). TD3Loss makes the twin critics by
     copying this one's parameters twice.
     """
-    net = mlp(observation_size + action_size, 1, hidden_sizes, layer_norm, device)
+    net = mlp(
+        observation_size + action_size, 1, hidden_sizes, layer_norm, device, hidden_matmul_dtype
+    )
     return ValueOperator(net, in_keys=["observation", "action"])
 
 
