@@ -1,5 +1,6 @@
 """``python -m walker_rl.bench --quick`` runs every measurement and writes them all."""
 
+import dataclasses
 import json
 import math
 import subprocess
@@ -27,6 +28,7 @@ FIGURES = {
     "fork_update_per_s_b100_uniform",
     "update_per_s_b100_uniform_compiled_aot_eager",
     "update_per_s_b100_uniform_compiled_inductor",
+    "update_per_s_b100_uniform_compiled_inductor_bfloat16",
     "update_per_s_b512_uniform_compiled_inductor",
     "train_loop_fps",
     "sb3_fps",
@@ -34,6 +36,7 @@ FIGURES = {
     "train_loop_fps_compiled",
     "default_loop_fps",
     "sb3_fps_default_updates_per_frame",
+    "default_loop_fps_bfloat16",
     "default_fork_loop_fps",
     "short_run_seconds_eager",
     "short_run_seconds_default",
@@ -64,10 +67,14 @@ RATIOS = {
     "compiled_aot_eager_vs_eager_b100",
     "compiled_inductor_vs_eager_b100",
     "compiled_vs_plain_b100",
+    "compiled_bfloat16_vs_plain_b100",
+    "compiled_bfloat16_vs_compiled_b100",
     "compiled_vs_plain_b512",
     "train_loop_vs_sb3",
     "train_loop_compiled_vs_sb3",
     "default_loop_vs_sb3_same_updates_per_frame",
+    "default_loop_bfloat16_vs_sb3_same_updates_per_frame",
+    "default_loop_bfloat16_vs_default_loop",
     "default_fork_loop_vs_default_loop",
     "collection_share_of_default_loop",
     "short_run_default_vs_eager",
@@ -362,6 +369,18 @@ def test_the_fork_loop_figure_runs_python_train_py_agent_fork(monkeypatch):
     assert fork.agent == compose_train_config(["agent=fork"]).agent
     assert fork.replay == td3.replay and fork.schedule == td3.schedule
     assert fork.compile == td3.compile and fork.total_frames == td3.total_frames == 700
+
+
+def test_the_bfloat16_loop_figure_changes_only_the_hidden_products(monkeypatch):
+    ran = []
+    monkeypatch.setattr(end_to_end, "_steady_frames_per_second", lambda config: ran.append(config))
+    settings = measure.BenchSettings(e2e_frames=700)
+    end_to_end.default_loop_frames_per_second(settings)
+    end_to_end.default_loop_frames_per_second(settings, hidden_matmul_dtype="bfloat16")
+    default, rounded = ran
+    assert rounded.agent.hidden_matmul_dtype == "bfloat16"
+    assert rounded.agent == dataclasses.replace(default.agent, hidden_matmul_dtype="bfloat16")
+    assert rounded.replay == default.replay and rounded.schedule == default.schedule
 
 
 def test_loops_limits_the_end_to_end_section_and_keeps_its_ratio(monkeypatch):

@@ -116,6 +116,15 @@ def _updates(s: BenchSettings, record, log) -> None:
             f"update_per_s_b100_uniform_compiled_{backend}",
             measure.update_steps_per_second(s, 100, "uniform", compile_backend=backend),
         )
+    record(  # agent.hidden_matmul_dtype=bfloat16: the 400 -> 300 products in bfloat16
+        f"update_per_s_b100_uniform_compiled_{DEFAULT_COMPILE_BACKEND}_bfloat16",
+        measure.update_steps_per_second(
+            replace(s, hidden_matmul_dtype="bfloat16"),
+            100,
+            "uniform",
+            compile_backend=DEFAULT_COMPILE_BACKEND,
+        ),
+    )
     record(  # the top of the paper's batch-size schedules
         f"update_per_s_b512_uniform_compiled_{DEFAULT_COMPILE_BACKEND}",
         measure.update_steps_per_second(s, 512, "uniform", compile_backend=DEFAULT_COMPILE_BACKEND),
@@ -137,6 +146,10 @@ def end_to_end_loops(s: BenchSettings) -> dict[str, Callable[[], float | None]]:
         "default_loop_fps": lambda: end_to_end.default_loop_frames_per_second(s),
         "sb3_fps_default_updates_per_frame": lambda: end_to_end.sb3_frames_per_second(
             s, end_to_end.default_updates_per_frame()
+        ),
+        # the same with the products between hidden layers in bfloat16
+        "default_loop_fps_bfloat16": lambda: end_to_end.default_loop_frames_per_second(
+            s, hidden_matmul_dtype="bfloat16"
         ),
         # python train.py agent=fork: what TD3-FORK costs per frame on the same recipe
         "default_fork_loop_fps": lambda: end_to_end.default_loop_frames_per_second(s, "fork"),
@@ -182,6 +195,11 @@ def _ratios(f: dict[str, float | None]) -> dict[str, float | None | str]:
             for backend in COMPILE_BACKENDS
         },
         "compiled_vs_plain_b100": _ratio(f, compiled, "plain_update_per_s_b100"),
+        # the same arithmetic but for the rounding of the 400 -> 300 products to bfloat16
+        "compiled_bfloat16_vs_plain_b100": _ratio(
+            f, f"{compiled}_bfloat16", "plain_update_per_s_b100"
+        ),
+        "compiled_bfloat16_vs_compiled_b100": _ratio(f, f"{compiled}_bfloat16", compiled),
         "compiled_vs_plain_b512": _ratio(
             f,
             f"update_per_s_b512_uniform_compiled_{DEFAULT_COMPILE_BACKEND}",
@@ -191,6 +209,12 @@ def _ratios(f: dict[str, float | None]) -> dict[str, float | None | str]:
         "train_loop_compiled_vs_sb3": _ratio(f, "train_loop_fps_compiled", "sb3_fps"),
         "default_loop_vs_sb3_same_updates_per_frame": _ratio(
             f, "default_loop_fps", "sb3_fps_default_updates_per_frame"
+        ),
+        "default_loop_bfloat16_vs_sb3_same_updates_per_frame": _ratio(
+            f, "default_loop_fps_bfloat16", "sb3_fps_default_updates_per_frame"
+        ),
+        "default_loop_bfloat16_vs_default_loop": _ratio(
+            f, "default_loop_fps_bfloat16", "default_loop_fps"
         ),
         "default_fork_loop_vs_default_loop": _ratio(f, "default_fork_loop_fps", "default_loop_fps"),
         # the share of python train.py's time per frame that collection alone takes (the

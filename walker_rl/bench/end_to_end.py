@@ -66,15 +66,20 @@ def default_updates_per_frame() -> int:
     return int(compose_train_config().agent.updates_per_frame)
 
 
-def default_loop_frames_per_second(s: BenchSettings, agent: str = "td3") -> float:
+def default_loop_frames_per_second(
+    s: BenchSettings, agent: str = "td3", hidden_matmul_dtype: str | None = None
+) -> float:
     """``python train.py``'s own recipe end to end (conf/'s defaults: LAP replay, LayerNorm
     critics, ``default_updates_per_frame()`` updates per frame, compiled losses, checkpoint
     scoring), at the benchmark's sizes, timed as ``train_loop_frames_per_second`` times its
     loop; ``agent="fork"`` runs ``python train.py agent=fork``, the same recipe with
-    TD3-FORK's losses."""
+    TD3-FORK's losses, and ``hidden_matmul_dtype`` sets ``agent.hidden_matmul_dtype``
+    (None: the default's)."""
     # compile_min_frames=0: the benchmark's few frames stand for a long run's steady loop,
     # which compiles (a run as short as the benchmark's runs eager: short_runs below)
     overrides = [*default_recipe_overrides(s), f"agent={agent}", "compile_min_frames=0"]
+    if hidden_matmul_dtype is not None:
+        overrides.append(f"agent.hidden_matmul_dtype={hidden_matmul_dtype}")
     return _steady_frames_per_second(compose_train_config(overrides))
 
 

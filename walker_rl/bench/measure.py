@@ -56,6 +56,9 @@ class BenchSettings:
     # LayerNorm in our agent's critics, as python train.py has them (the plain-PyTorch
     # reference and SB3 have none)
     critic_layer_norm: bool = False
+    # our agent's products between hidden layers (agent.hidden_matmul_dtype); the plain-PyTorch
+    # reference and SB3 run float32 either way
+    hidden_matmul_dtype: str = "float32"
 
     def agent_config(self, kind: str = "td3") -> AgentConfig:
         """The hyperparameters every implementation runs with: train.py's, at these sizes
@@ -65,6 +68,7 @@ class BenchSettings:
             hidden_sizes=list(self.hidden_sizes),
             batch_size=self.batch_size,
             critic_layer_norm=self.critic_layer_norm,
+            hidden_matmul_dtype=self.hidden_matmul_dtype,
         )
 
 
