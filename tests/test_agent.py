@@ -10,7 +10,7 @@ from torchrl.objectives import SoftUpdate, TD3Loss, ValueEstimators
 from walker_rl.agent import TD3Agent
 from walker_rl.bench.variants import use_torchrl_actor_loss, use_torchrl_soft_update
 from walker_rl.checkpoint import CheckpointError
-from walker_rl.config import AgentConfig
+from walker_rl.config import AgentConfig, resolve_hidden_matmul_dtype
 from walker_rl.envs import make_env
 from walker_rl.evaluation import actor_from_checkpoint
 from walker_rl.losses import FirstCriticTD3Loss
@@ -372,6 +372,21 @@ def test_bfloat16_rounds_only_the_products_between_hidden_layers(
         rounded = [isinstance(m, BFloat16Linear) for m in linears]
         assert rounded == [False] + [True] * between_hidden + [False]
         assert not any(isinstance(m, BFloat16Linear) for m in make(24, 4, hidden_sizes).modules())
+
+
+@pytest.mark.parametrize("dtype", ["float32", "bfloat16", "auto"])
+def test_auto_rounds_to_bfloat16_only_on_a_cpu_with_bfloat16_instructions(env, dtype):
+    native = torch.backends.mkldnn.is_available() and torch.ops.mkldnn._is_mkldnn_bf16_supported()
+    on_cpu = {"auto": "bfloat16" if native else "float32"}.get(dtype, dtype)
+    assert resolve_hidden_matmul_dtype(dtype, "cpu") == on_cpu
+    assert resolve_hidden_matmul_dtype(dtype, "cuda:0") == ("float32" if dtype == "auto" else dtype)
+    agent = TD3Agent(
+        24, env.action_spec, AgentConfig(hidden_sizes=[32, 24], hidden_matmul_dtype=dtype)
+    )
+    assert agent.hidden_matmul_dtype == on_cpu
+    for net in (agent.actor, agent.loss.qvalue_network):
+        rounded = any(isinstance(m, BFloat16Linear) for m in net.modules())
+        assert rounded == (on_cpu == "bfloat16")
 
 
 def test_a_bfloat16_agent_updates_and_its_checkpoint_plays_the_same_actor(env, batch):

@@ -18,7 +18,7 @@ from torchrl.objectives import ValueEstimators
 
 from walker_rl.acting_average import ActingAverage, average_fraction
 from walker_rl.compiling import compile_loss
-from walker_rl.config import DEFAULT_COMPILE_BACKEND, AgentConfig
+from walker_rl.config import DEFAULT_COMPILE_BACKEND, AgentConfig, resolve_hidden_matmul_dtype
 from walker_rl.exploration import ColoredNoiseModule
 from walker_rl.fork import (
     ForkTD3Loss,
@@ -77,13 +77,15 @@ class TD3Agent:
         self.device = torch.device(device)
         self.observation_size = observation_size
         self.action_size = action_size = action_spec.shape[-1]
+        # what agent.hidden_matmul_dtype (auto, perhaps) is on this device
+        self.hidden_matmul_dtype = resolve_hidden_matmul_dtype(config.hidden_matmul_dtype, device)
         self.actor: TensorDictModule = make_actor(
             observation_size,
             action_size,
             config.hidden_sizes,
             device=self.device,
             layer_norm=config.actor_layer_norm,
-            hidden_matmul_dtype=config.hidden_matmul_dtype,
+            hidden_matmul_dtype=self.hidden_matmul_dtype,
         )
         critic = make_critic(
             observation_size,
@@ -91,7 +93,7 @@ class TD3Agent:
             config.hidden_sizes,
             device=self.device,
             layer_norm=config.critic_layer_norm,
-            hidden_matmul_dtype=config.hidden_matmul_dtype,
+            hidden_matmul_dtype=self.hidden_matmul_dtype,
         )
         self.loss = self._make_loss(
             actor_network=self.actor,

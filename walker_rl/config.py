@@ -19,7 +19,7 @@ PRIORITISED_SAMPLERS = ("lap", "fade_lap")
 CRITIC_LOSSES = ("l2", "huber")
 AGENT_KINDS = ("td3", "fork")
 EXPLORATION_NOISES = ("gaussian", "colored")
-HIDDEN_MATMUL_DTYPES = ("float32", "bfloat16")
+HIDDEN_MATMUL_DTYPES = ("float32", "bfloat16", "auto")
 SCHEDULE_KINDS = ("constant", "linear", "cosine")
 SCHEDULED_PARAMS = (
     "lr",
@@ -176,10 +176,11 @@ class AgentConfig:
     # average of the actor's weights over about N env steps (walker_rl.acting_average), so
     # that one gradient step's swing in the actor does not play a whole episode
     acting_average_frames: int = 0
-    # float32 | bfloat16: the dtype of the matrix products between hidden layers (400 -> 300) of
-    # the actor and the critics (walker_rl.networks.BFloat16Linear); parameters, gradients,
-    # Adam, the first and the last layer stay float32. bfloat16 pays on CPUs with bfloat16
-    # instructions (AVX512-BF16, AMX) and costs elsewhere
+    # float32 | bfloat16 | auto: the dtype of the matrix products between hidden layers
+    # (400 -> 300) of the actor and the critics (walker_rl.networks.BFloat16Linear); parameters,
+    # gradients, Adam, the first and the last layer stay float32. bfloat16 pays on CPUs with
+    # bfloat16 instructions (AVX512-BF16, AMX) and costs elsewhere; auto picks it on such a
+    # CPU and float32 on any other CPU and on CUDA (resolve_hidden_matmul_dtype)
     hidden_matmul_dtype: str = "float32"
     fork: ForkConfig = field(default_factory=ForkConfig)
 
@@ -509,6 +510,17 @@ def resolve_device(device: str) -> str:
     if device == "auto":
         return "cuda" if torch.cuda.is_available() else "cpu"
     return device
+
+
+def resolve_hidden_matmul_dtype(dtype: str, device: str | Any) -> str:
+    """``agent.hidden_matmul_dtype`` as it runs on ``device``: ``auto`` is bfloat16 on a CPU
+    with bfloat16 instructions (oneDNN's check for AVX512-BF16 or AMX), float32 elsewhere."""
+    import torch
+
+    if dtype != "auto":
+        return dtype
+    native = torch.backends.mkldnn.is_available() and torch.ops.mkldnn._is_mkldnn_bf16_supported()
+    return "bfloat16" if torch.device(device).type == "cpu" and native else "float32"
 
 
 # ---- checks -------------------------------------------------------------------------------

@@ -13,7 +13,12 @@ import torch
 from tensordict.nn import TensorDictModule
 
 from walker_rl.checkpoint import CheckpointError, load_checkpoint
-from walker_rl.config import EPISODE_TIME_LIMIT, EvalConfig, resolve_device
+from walker_rl.config import (
+    EPISODE_TIME_LIMIT,
+    EvalConfig,
+    resolve_device,
+    resolve_hidden_matmul_dtype,
+)
 from walker_rl.envs import FALL_REWARD, make_gym_env
 from walker_rl.networks import make_actor
 from walker_rl.run_log import SOLVED_RETURN, SOLVED_WINDOW, write_json_atomic
@@ -49,8 +54,10 @@ def actor_from_checkpoint(
             state["config"]["agent"]["hidden_sizes"],
             device=device,
             layer_norm=state["config"]["agent"].get("actor_layer_norm", False),
-            # played as it was trained and scored (checkpoints before the key: float32)
-            hidden_matmul_dtype=state["config"]["agent"].get("hidden_matmul_dtype", "float32"),
+            # as training ran it on this device (checkpoints older than the key: float32)
+            hidden_matmul_dtype=resolve_hidden_matmul_dtype(
+                state["config"]["agent"].get("hidden_matmul_dtype", "float32"), device
+            ),
         )
         prefix = "actor_network_params."  # TD3Loss holds the online actor's weights
         weights = {

@@ -12,6 +12,8 @@ from torchrl.modules import MLP, ValueOperator
 
 from walker_rl.config import HIDDEN_MATMUL_DTYPES
 
+RESOLVED_DTYPES = tuple(d for d in HIDDEN_MATMUL_DTYPES if d != "auto")  # what mlp() builds
+
 
 class BFloat16Linear(nn.Linear):
     """An ``nn.Linear`` whose matrix product runs in bfloat16; its parameters, its bias add
@@ -45,14 +47,14 @@ def mlp(
 ) -> MLP:
     """ReLU hidden layers; with ``layer_norm`` each hidden layer is Linear -> LayerNorm -> ReLU.
 
-    ``hidden_matmul_dtype="bfloat16"`` makes every Linear from one hidden layer to the next a
-    ``BFloat16Linear``; the first (from the inputs) and the last (to the outputs) stay
-    float32, so observations, actions and Q-values are never rounded to bfloat16.
+    ``hidden_matmul_dtype`` is float32 or bfloat16 (``auto`` resolved by
+    ``walker_rl.config.resolve_hidden_matmul_dtype``): bfloat16 makes every Linear from one
+    hidden layer to the next a ``BFloat16Linear``; the first (from the inputs) and the last
+    (to the outputs) stay float32, so observations, actions and Q-values are never rounded
+    to bfloat16.
     """
-    if hidden_matmul_dtype not in HIDDEN_MATMUL_DTYPES:
-        raise ValueError(
-            f"hidden_matmul_dtype={hidden_matmul_dtype!r}: one of {HIDDEN_MATMUL_DTYPES}"
-        )
+    if hidden_matmul_dtype not in RESOLVED_DTYPES:
+        raise ValueError(f"hidden_matmul_dtype={hidden_matmul_dtype!r}: one of {RESOLVED_DTYPES}")
     norm = (
         {"norm_class": nn.LayerNorm, "norm_kwargs": [{"normalized_shape": h} for h in hidden_sizes]}
         if layer_norm
