@@ -36,7 +36,7 @@ FIGURES = {
     "train_loop_fps_compiled",
     "default_loop_fps",
     "sb3_fps_default_updates_per_frame",
-    "default_loop_fps_bfloat16",
+    "default_loop_fps_float32",
     "default_fork_loop_fps",
     "short_run_seconds_eager",
     "short_run_seconds_default",
@@ -73,8 +73,8 @@ RATIOS = {
     "train_loop_vs_sb3",
     "train_loop_compiled_vs_sb3",
     "default_loop_vs_sb3_same_updates_per_frame",
-    "default_loop_bfloat16_vs_sb3_same_updates_per_frame",
-    "default_loop_bfloat16_vs_default_loop",
+    "default_loop_float32_vs_sb3_same_updates_per_frame",
+    "default_loop_vs_default_loop_float32",
     "default_fork_loop_vs_default_loop",
     "collection_share_of_default_loop",
     "short_run_default_vs_eager",
@@ -371,16 +371,17 @@ def test_the_fork_loop_figure_runs_python_train_py_agent_fork(monkeypatch):
     assert fork.compile == td3.compile and fork.total_frames == td3.total_frames == 700
 
 
-def test_the_bfloat16_loop_figure_changes_only_the_hidden_products(monkeypatch):
+def test_the_float32_loop_figure_changes_only_the_hidden_products(monkeypatch):
     ran = []
     monkeypatch.setattr(end_to_end, "_steady_frames_per_second", lambda config: ran.append(config))
     settings = measure.BenchSettings(e2e_frames=700)
     end_to_end.default_loop_frames_per_second(settings)
-    end_to_end.default_loop_frames_per_second(settings, hidden_matmul_dtype="bfloat16")
-    default, rounded = ran
-    assert rounded.agent.hidden_matmul_dtype == "bfloat16"
-    assert rounded.agent == dataclasses.replace(default.agent, hidden_matmul_dtype="bfloat16")
-    assert rounded.replay == default.replay and rounded.schedule == default.schedule
+    end_to_end.default_loop_frames_per_second(settings, hidden_matmul_dtype="float32")
+    default, full_precision = ran
+    assert default.agent.hidden_matmul_dtype == "auto"
+    assert full_precision.agent == dataclasses.replace(default.agent, hidden_matmul_dtype="float32")
+    assert full_precision.replay == default.replay
+    assert full_precision.schedule == default.schedule
 
 
 def test_loops_limits_the_end_to_end_section_and_keeps_its_ratio(monkeypatch):

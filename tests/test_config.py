@@ -114,19 +114,24 @@ SOLVED_KEYS = (
     ("folder", "seed"),
     [("walker_walking_lr", seed) for seed in range(5)]
     + [("walker_walking_lr_more", seed) for seed in range(5, 12)]
-    + [("walker_solved", seed) for seed in range(6)],
+    + [("walker_solved", seed) for seed in range(6)]
+    + [("walker_bfloat16", seed) for seed in range(5)],
 )
 def test_the_runs_behind_the_readme_ran_the_default(folder, seed):
     """README's first lines quote these runs: each run's config.yaml is what ``python
     train.py`` composes now, with only the protocol's keys added (``progress``, the progress
-    bar, either way)."""
+    bar, either way) and ``agent.hidden_matmul_dtype`` as the default's ``auto`` resolves
+    on a CPU with bfloat16 instructions (``BFLOAT16_RUNS``) or as the runs before that default
+    had it (float32)."""
     run_config = ROOT / "results" / folder / f"seed{seed}" / "config.yaml"
     recorded = OmegaConf.to_container(OmegaConf.load(run_config), resolve=True)
     if folder == "walker_solved":
         keys = SOLVED_KEYS
     else:
-        keys = PROTOCOL_KEYS + (KEPT_CANDIDATES if seed >= 10 else ())
+        kept = seed >= 10 or folder in BFLOAT16_RUNS
+        keys = PROTOCOL_KEYS + (KEPT_CANDIDATES if kept else ())
     overrides = [key.format(seed=seed) for key in keys]
+    overrides.append(f"agent.hidden_matmul_dtype={BFLOAT16_RUNS.get(folder, 'float32')}")
     composed = dataclasses.asdict(compose_train_config(overrides))
     for config in (recorded, composed):
         config.pop("progress")
@@ -140,6 +145,9 @@ def test_the_runs_behind_the_readme_ran_the_default(folder, seed):
     assert recorded == composed
 
 
+# runs made with agent.hidden_matmul_dtype=bfloat16, what the default's auto picks on their
+# CPU (the others ran float32, as the default did before auto); they kept every candidate
+BFLOAT16_RUNS = {"walker_bfloat16": "bfloat16"}
 # keys added after those runs, with the values that leave training as the runs had it
 ADDED_SINCE = {
     ("schedule", "walking_sigma_a"): None,
@@ -155,6 +163,22 @@ ADDED_SINCE = {
     ("agent", "acting_average_frames"): 0,
     ("agent", "hidden_matmul_dtype"): "float32",
 }
+
+
+@pytest.mark.parametrize(
+    ("overrides", "dtype"),
+    [
+        ([], "auto"),
+        (["env=hardcore"], "auto"),
+        (["agent=fork"], "auto"),
+        (["experiment=paper_normal"], "float32"),
+        (["experiment=paper_hardcore"], "float32"),
+        (["experiment=baseline"], "float32"),
+        (["env=hardcore", "schedule=cosine"], "float32"),
+    ],
+)
+def test_only_the_walker_learner_rounds_its_hidden_products(overrides, dtype):
+    assert compose_train_config(overrides).agent.hidden_matmul_dtype == dtype
 
 
 @pytest.mark.parametrize(

@@ -10,6 +10,9 @@ agent:
   # four TD3 updates per env step on batches of 100 (conf/schedule/walker.yaml keeps the batch
   # at 100): fewer frames to 300 than two updates on the paper's growing batch
   updates_per_frame: 4
+  # the 400 -> 300 products in bfloat16 on a CPU with bfloat16 instructions (float32 elsewhere):
+  # about 1.7x faster updates there, and as fast to 300 in episodes on five seeds
+  hidden_matmul_dtype: auto
 env:
   recipe:
     # soft-update rate per target update, start -> end. The paper tuned 0.25 -> 0.05 at one

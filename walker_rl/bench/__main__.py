@@ -147,9 +147,10 @@ def end_to_end_loops(s: BenchSettings) -> dict[str, Callable[[], float | None]]:
         "sb3_fps_default_updates_per_frame": lambda: end_to_end.sb3_frames_per_second(
             s, end_to_end.default_updates_per_frame()
         ),
-        # the same with the products between hidden layers in bfloat16
-        "default_loop_fps_bfloat16": lambda: end_to_end.default_loop_frames_per_second(
-            s, hidden_matmul_dtype="bfloat16"
+        # the same with every product in float32 (the default's auto picks bfloat16 on a CPU
+        # with bfloat16 instructions)
+        "default_loop_fps_float32": lambda: end_to_end.default_loop_frames_per_second(
+            s, hidden_matmul_dtype="float32"
         ),
         # python train.py agent=fork: what TD3-FORK costs per frame on the same recipe
         "default_fork_loop_fps": lambda: end_to_end.default_loop_frames_per_second(s, "fork"),
@@ -210,11 +211,11 @@ def _ratios(f: dict[str, float | None]) -> dict[str, float | None | str]:
         "default_loop_vs_sb3_same_updates_per_frame": _ratio(
             f, "default_loop_fps", "sb3_fps_default_updates_per_frame"
         ),
-        "default_loop_bfloat16_vs_sb3_same_updates_per_frame": _ratio(
-            f, "default_loop_fps_bfloat16", "sb3_fps_default_updates_per_frame"
+        "default_loop_float32_vs_sb3_same_updates_per_frame": _ratio(
+            f, "default_loop_fps_float32", "sb3_fps_default_updates_per_frame"
         ),
-        "default_loop_bfloat16_vs_default_loop": _ratio(
-            f, "default_loop_fps_bfloat16", "default_loop_fps"
+        "default_loop_vs_default_loop_float32": _ratio(
+            f, "default_loop_fps", "default_loop_fps_float32"
         ),
         "default_fork_loop_vs_default_loop": _ratio(f, "default_fork_loop_fps", "default_loop_fps"),
         # the share of python train.py's time per frame that collection alone takes (the
