@@ -84,6 +84,8 @@ def run_all(
         log("arithmetic")
         record("flops_per_update_b100", measure.flops_per_update(s, 100))
         record("matmul_gflops_1024", measure.matmul_gflops(s, 1024))
+        for dtype in ("float32", "bfloat16"):  # agent.hidden_matmul_dtype's two products
+            record(f"hidden_product_us_{dtype}", measure.hidden_product_us(s, dtype))
     if "samplers" in sections:
         log(f"replay sampling at {s.sampler_items:,} items (batch {s.batch_size})")
         for name, value in samplers.sampler_at_scale(s).items():
@@ -223,6 +225,10 @@ def _ratios(f: dict[str, float | None]) -> dict[str, float | None | str]:
         # collector, stepping the env in another process beside the updates, could hide
         "collection_share_of_default_loop": _ratio(f, "default_loop_fps", "collector_fps_batch10"),
         "update_gflops_vs_matmul_peak": update_gflops,
+        # time of the 400 -> 300 product, forward and backward: bfloat16 / float32
+        "hidden_product_bfloat16_vs_float32_time": _ratio(
+            f, "hidden_product_us_bfloat16", "hidden_product_us_float32"
+        ),
         # speed of a short compiled run against eager: eager's seconds / compiled's
         **{
             f"short_run_{kind}_vs_eager": _ratio(

@@ -29,6 +29,7 @@ from walker_rl.config import (
     AgentConfig,
 )
 from walker_rl.envs import ENV_ID, make_env
+from walker_rl.networks import BFloat16Linear
 from walker_rl.replay import (
     make_replay_buffer,
 )
@@ -359,3 +360,18 @@ def matmul_gflops(s: BenchSettings, size: int = 1024) -> float:
     a, b = (torch.randn(size, size, device=s.device) for _ in range(2))
     products_per_second = calls_per_second(lambda: a @ b, 20, s.repeats, warmup=3)
     return 2 * size**3 * products_per_second / 1e9
+
+
+def hidden_product_us(s: BenchSettings, dtype: str) -> float:
+    """Microseconds of one forward and backward pass of the product between the hidden
+    layers (the first ``s.hidden_sizes`` to the second, at ``s.batch_size`` rows) in ``dtype``:
+    ``nn.Linear`` for float32, ``BFloat16Linear`` for bfloat16."""
+    width_in, width_out = s.hidden_sizes[0], s.hidden_sizes[1]
+    layer_class = BFloat16Linear if dtype == "bfloat16" else torch.nn.Linear
+    layer = layer_class(width_in, width_out, device=s.device)
+    inputs = torch.randn(s.batch_size, width_in, device=s.device, requires_grad=True)
+
+    def forward_backward() -> None:
+        layer(inputs).sum().backward()
+
+    return 1e6 / calls_per_second(forward_backward, 200, s.repeats, warmup=20)
