@@ -83,7 +83,7 @@ RATIOS = {
     "short_run_compiled_cold_vs_eager",
     "short_run_compiled_warm_vs_eager",
     "update_gflops_vs_matmul_peak",
-    "hidden_product_bfloat16_vs_float32_time",
+    "hidden_product_time_bfloat16_vs_float32",
     "fade_vs_uniform_sample_time",
     "fade_vs_uniform_index_time",
     "lap_vs_uniform_sample_time",

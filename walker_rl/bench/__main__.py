@@ -226,7 +226,7 @@ def _ratios(f: dict[str, float | None]) -> dict[str, float | None | str]:
         "collection_share_of_default_loop": _ratio(f, "default_loop_fps", "collector_fps_batch10"),
         "update_gflops_vs_matmul_peak": update_gflops,
         # time of the 400 -> 300 product, forward and backward: bfloat16 / float32
-        "hidden_product_bfloat16_vs_float32_time": _ratio(
+        "hidden_product_time_bfloat16_vs_float32": _ratio(
             f, "hidden_product_us_bfloat16", "hidden_product_us_float32"
         ),
         # speed of a short compiled run against eager: eager's seconds / compiled's
