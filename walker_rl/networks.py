@@ -19,8 +19,8 @@ class BFloat16Linear(nn.Linear):
     """An ``nn.Linear`` whose matrix product runs in bfloat16; its parameters, its bias add
     and its output stay float32.
 
-    On a CPU with bfloat16 instructions (AVX512-BF16, AMX) a 400 -> 300 product at batch 100
-    runs about 3x faster than in float32 (docs/benchmarks.md). The weights, their gradients
+    On a CPU with bfloat16 instructions (AVX512-BF16, AMX) a 400 -> 300 product at batch 100,
+    forward and backward, takes about a third of its float32 time (docs/benchmarks.md). The weights, their gradients
     and Adam's state keep float32, so only the product's rounding (8 bits of mantissa in its
     inputs, float32 accumulation) differs. Its ``state_dict`` is an ``nn.Linear``'s.
 
