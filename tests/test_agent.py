@@ -1,16 +1,19 @@
 """The TD3 parts: network shapes, Xavier re-initialisation, policy delay, bootstrapping, the
 per-row TD errors for prioritised replay, the Huber critic loss and the LayerNorm options."""
 
+from pathlib import Path
+
 import pytest
 import torch
 from tensordict import TensorDict
 from torchrl.collectors import Collector
 from torchrl.objectives import SoftUpdate, TD3Loss, ValueEstimators
 
+import walker_rl.config
 from walker_rl.agent import TD3Agent
 from walker_rl.bench.variants import use_torchrl_actor_loss, use_torchrl_soft_update
 from walker_rl.checkpoint import CheckpointError
-from walker_rl.config import AgentConfig, resolve_hidden_matmul_dtype
+from walker_rl.config import AgentConfig, cpu_has_bfloat16, resolve_hidden_matmul_dtype
 from walker_rl.envs import make_env
 from walker_rl.evaluation import actor_from_checkpoint
 from walker_rl.losses import FirstCriticTD3Loss
@@ -374,9 +377,12 @@ def test_bfloat16_rounds_only_the_products_between_hidden_layers(
         assert not any(isinstance(m, BFloat16Linear) for m in make(24, 4, hidden_sizes).modules())
 
 
+@pytest.mark.parametrize("native", [False, True])
 @pytest.mark.parametrize("dtype", ["float32", "bfloat16", "auto"])
-def test_auto_rounds_to_bfloat16_only_on_a_cpu_with_bfloat16_instructions(env, dtype):
-    native = torch.backends.mkldnn.is_available() and torch.ops.mkldnn._is_mkldnn_bf16_supported()
+def test_auto_rounds_to_bfloat16_only_on_a_cpu_with_bfloat16_instructions(
+    env, dtype, native, monkeypatch
+):
+    monkeypatch.setattr(walker_rl.config, "cpu_has_bfloat16", lambda: native)
     on_cpu = {"auto": "bfloat16" if native else "float32"}.get(dtype, dtype)
     assert resolve_hidden_matmul_dtype(dtype, "cpu") == on_cpu
     assert resolve_hidden_matmul_dtype(dtype, "cuda:0") == ("float32" if dtype == "auto" else dtype)
@@ -387,6 +393,12 @@ def test_auto_rounds_to_bfloat16_only_on_a_cpu_with_bfloat16_instructions(env, d
     for net in (agent.actor, agent.loss.qvalue_network):
         rounded = any(isinstance(m, BFloat16Linear) for m in net.modules())
         assert rounded == (on_cpu == "bfloat16")
+
+
+@pytest.mark.skipif(not Path("/proc/cpuinfo").exists(), reason="reads Linux's /proc/cpuinfo")
+def test_bfloat16_instructions_are_those_the_cpu_lists():
+    flags = set(Path("/proc/cpuinfo").read_text().split())
+    assert cpu_has_bfloat16() == bool({"avx512_bf16", "amx_tile"} & flags)
 
 
 def test_a_bfloat16_agent_updates_and_its_checkpoint_plays_the_same_actor(env, batch):

@@ -10,9 +10,11 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+import yaml
 from conftest import NEEDS_CUDA, ROOT, TINY, run_train
 
 from walker_rl.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from walker_rl.config import resolve_hidden_matmul_dtype
 from walker_rl.evaluation import load_actor, run_episodes, summarize
 
 
@@ -66,6 +68,8 @@ def test_eval_json_matches_an_independent_gymnasium_rollout(trained_run, tmp_pat
     assert report["min_return"] <= report["mean_return"] <= report["max_return"]
     assert report["fraction_300"] == 0.0 and report["solved"] is False
     assert 0 <= report["fraction_fell"] <= 1 and report["seeds"] == [7, 9]
+    ran = yaml.safe_load((trained_run / "config.yaml").read_text())["agent"]["hidden_matmul_dtype"]
+    assert report["hidden_matmul_dtype"] == resolve_hidden_matmul_dtype(ran, "cpu")
 
 
 def test_eval_py_plays_another_terrain(trained_run, tmp_path):

@@ -14,9 +14,10 @@ from test_config import options
 from walker_rl.checkpoint import load_checkpoint, save_checkpoint
 from walker_rl.compiling import inductor_failure
 from walker_rl.compose import compose_train_config
+from walker_rl.config import resolve_hidden_matmul_dtype
 from walker_rl.rng import rng_state, seed_everything, set_rng_state, training_rng_kept
-from walker_rl.run_log import EPISODE_COLUMNS
-from walker_rl.training import planned_frames, train
+from walker_rl.run_log import EPISODE_COLUMNS, Summary
+from walker_rl.training import _record_dtype, planned_frames, train
 
 
 def read_rows(run_dir):
@@ -75,6 +76,22 @@ def test_train_py_writes_a_complete_run_directory(terrain, device, tmp_path):
     check_run_dir(tmp_path / "run", terrain)
     config = yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())
     assert config["compile"] and config["agent"]["updates_per_frame"] == 4
+    # the recipe's auto, as it resolved on this device, is what summary.json says ran
+    assert config["agent"]["hidden_matmul_dtype"] == "auto"
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["hidden_matmul_dtype"] == resolve_hidden_matmul_dtype("auto", device)
+
+
+def test_a_resumed_run_says_when_its_products_change_precision(capsys):
+    summary = Summary(hidden_matmul_dtype="float32")
+    _record_dtype(summary, "float32")
+    assert capsys.readouterr().err == ""
+    _record_dtype(summary, "bfloat16")
+    assert "ran float32 products so far and runs bfloat16 here" in capsys.readouterr().err
+    assert summary.hidden_matmul_dtype == "bfloat16"
+    fresh = Summary()  # a new run, or one saved before the key, has nothing to compare
+    _record_dtype(fresh, "bfloat16")
+    assert capsys.readouterr().err == "" and fresh.hidden_matmul_dtype == "bfloat16"
 
 
 def test_a_run_shorter_than_compile_min_frames_runs_eager(tmp_path):

@@ -514,13 +514,21 @@ def resolve_device(device: str) -> str:
 
 def resolve_hidden_matmul_dtype(dtype: str, device: str | Any) -> str:
     """``agent.hidden_matmul_dtype`` as it runs on ``device``: ``auto`` is bfloat16 on a CPU
-    with bfloat16 instructions (oneDNN's check for AVX512-BF16 or AMX), float32 elsewhere."""
+    with bfloat16 instructions (``cpu_has_bfloat16``), float32 elsewhere, CUDA included."""
     import torch
 
     if dtype != "auto":
         return dtype
-    native = torch.backends.mkldnn.is_available() and torch.ops.mkldnn._is_mkldnn_bf16_supported()
-    return "bfloat16" if torch.device(device).type == "cpu" and native else "float32"
+    return "bfloat16" if torch.device(device).type == "cpu" and cpu_has_bfloat16() else "float32"
+
+
+def cpu_has_bfloat16() -> bool:
+    """Whether this CPU has bfloat16 instructions, AVX512-BF16 or AMX (oneDNN's own check,
+    ``torch.ops.mkldnn._is_mkldnn_bf16_supported``, also says yes to plain AVX-512, which
+    only emulates bfloat16)."""
+    import torch
+
+    return torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported()
 
 
 # ---- checks -------------------------------------------------------------------------------

@@ -43,6 +43,14 @@ def resolve_checkpoint(path: str | Path) -> Path:
     return path
 
 
+def hidden_matmul_dtype_of(state: dict[str, Any], device: str | torch.device) -> str:
+    """The checkpoint's ``agent.hidden_matmul_dtype`` as it runs on ``device`` (``auto``
+    resolved here, as training resolves it; checkpoints older than the key: float32)."""
+    return resolve_hidden_matmul_dtype(
+        state["config"]["agent"].get("hidden_matmul_dtype", "float32"), device
+    )
+
+
 def actor_from_checkpoint(
     state: dict[str, Any], device: str | torch.device = "cpu"
 ) -> TensorDictModule:
@@ -54,10 +62,7 @@ def actor_from_checkpoint(
             state["config"]["agent"]["hidden_sizes"],
             device=device,
             layer_norm=state["config"]["agent"].get("actor_layer_norm", False),
-            # as training ran it on this device (checkpoints older than the key: float32)
-            hidden_matmul_dtype=resolve_hidden_matmul_dtype(
-                state["config"]["agent"].get("hidden_matmul_dtype", "float32"), device
-            ),
+            hidden_matmul_dtype=hidden_matmul_dtype_of(state, device),
         )
         prefix = "actor_network_params."  # TD3Loss holds the online actor's weights
         weights = {
@@ -208,6 +213,7 @@ def evaluate(config: EvalConfig, output_dir: str | Path) -> dict[str, Any]:
         "terrain": terrain,
         "seeds": [seeds[0], seeds[-1]],
         "max_steps": config.max_steps,
+        "hidden_matmul_dtype": hidden_matmul_dtype_of(state, resolve_device(config.device)),
         **summarize(results),
     }
     summary["videos"] = [

@@ -16,13 +16,15 @@ RESOLVED_DTYPES = tuple(d for d in HIDDEN_MATMUL_DTYPES if d != "auto")  # what 
 
 
 class BFloat16Linear(nn.Linear):
-    """An ``nn.Linear`` whose matrix product runs in bfloat16; its parameters, its bias add
-    and its output stay float32.
+    """An ``nn.Linear`` whose matrix product runs in bfloat16; its parameters stay float32.
 
-    On a CPU with bfloat16 instructions (AVX512-BF16, AMX) a 400 -> 300 product at batch 100,
-    forward and backward, takes about a third of its float32 time (docs/benchmarks.md). The weights, their gradients
-    and Adam's state keep float32, so only the product's rounding (8 bits of mantissa in its
-    inputs, float32 accumulation) differs. Its ``state_dict`` is an ``nn.Linear``'s.
+    The input and the weight are rounded to bfloat16 (8 bits of mantissa) for the product,
+    which accumulates in float32 and is rounded to bfloat16 once more before it is cast back
+    and the float32 bias is added; in the backward pass the gradients through the product
+    are bfloat16 too, and reach the float32 weight and input cast to float32. Adam's state
+    and its steps stay float32, and the ``state_dict`` is an ``nn.Linear``'s. On a CPU with
+    bfloat16 instructions (AVX512-BF16, AMX) a 400 -> 300 product at batch 100, forward and
+    backward, takes about a third of its float32 time (docs/benchmarks.md).
 
     Args: those of ``nn.Linear``.
 
@@ -50,8 +52,8 @@ def mlp(
     ``hidden_matmul_dtype`` is float32 or bfloat16 (``auto`` resolved by
     ``walker_rl.config.resolve_hidden_matmul_dtype``): bfloat16 makes every Linear from one
     hidden layer to the next a ``BFloat16Linear``; the first (from the inputs) and the last
-    (to the outputs) stay float32, so observations, actions and Q-values are never rounded
-    to bfloat16.
+    (to the outputs) stay float32, so observations and actions enter, and actions and
+    Q-values leave, through float32 products.
     """
     if hidden_matmul_dtype not in RESOLVED_DTYPES:
         raise ValueError(f"hidden_matmul_dtype={hidden_matmul_dtype!r}: one of {RESOLVED_DTYPES}")

@@ -55,6 +55,8 @@ class Summary:
     best_episode: int | None = None  # the episode after which best.pt was written
     # the episode after which schedule.walking_sigma_a / walking_lr capped sigma_a / lr
     walking_episode: int | None = None
+    # agent.hidden_matmul_dtype as it ran on this machine (auto resolved): float32 | bfloat16
+    hidden_matmul_dtype: str | None = None
     wall_time: float = 0.0
     fps: float = 0.0
     status: str = "running"  # running | finished | interrupted | failed

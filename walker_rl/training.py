@@ -63,6 +63,18 @@ def planned_frames(cfg: TrainConfig, frames: int = 0, episodes: int = 0) -> int:
     return max(left, 0)
 
 
+def _record_dtype(summary: Summary, dtype: str) -> None:
+    """Notes in ``summary`` what ``agent.hidden_matmul_dtype`` runs as here, and says so on
+    stderr where a resumed run ran it otherwise (``auto`` on another machine)."""
+    if summary.hidden_matmul_dtype not in (None, dtype):
+        print(
+            f"note: agent.hidden_matmul_dtype: this run ran {summary.hidden_matmul_dtype} "
+            f"products so far and runs {dtype} here from now on",
+            file=sys.stderr,
+        )
+    summary.hidden_matmul_dtype = dtype
+
+
 def _compiles(cfg: TrainConfig, frames: int, episodes: int) -> bool:
     """``compile``, unless the run has too few frames left to win the compiling back."""
     if not cfg.compile:
@@ -170,6 +182,7 @@ def train(
             resume, run_dir, env, agent, schedule, knobs, buffer
         )
 
+    _record_dtype(summary, agent.hidden_matmul_dtype)
     collector = Collector(
         env,
         agent.exploration_policy,

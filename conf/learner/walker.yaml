@@ -11,7 +11,8 @@ agent:
   # at 100): fewer frames to 300 than two updates on the paper's growing batch
   updates_per_frame: 4
   # the 400 -> 300 products in bfloat16 on a CPU with bfloat16 instructions (float32 elsewhere):
-  # about 1.7x faster updates there, and as fast to 300 in episodes on five seeds
+  # about 1.9x faster compiled updates and 1.7x the frames per second there, and as few
+  # episodes to 300 on five seeds (docs/results.md)
   hidden_matmul_dtype: auto
 env:
   recipe:
