@@ -115,7 +115,7 @@ SOLVED_KEYS = (
     [("walker_walking_lr", seed) for seed in range(5)]
     + [("walker_walking_lr_more", seed) for seed in range(5, 12)]
     + [("walker_solved", seed) for seed in range(6)]
-    + [("walker_bfloat16", seed) for seed in range(5)],
+    + [("walker_bfloat16", seed) for seed in range(8)],
 )
 def test_the_runs_behind_the_readme_ran_the_default(folder, seed):
     """README's first lines quote these runs: each run's config.yaml is what ``python
@@ -131,7 +131,8 @@ def test_the_runs_behind_the_readme_ran_the_default(folder, seed):
         kept = seed >= 10 or folder in BFLOAT16_RUNS
         keys = PROTOCOL_KEYS + (KEPT_CANDIDATES if kept else ())
     overrides = [key.format(seed=seed) for key in keys]
-    overrides.append(f"agent.hidden_matmul_dtype={BFLOAT16_RUNS.get(folder, 'float32')}")
+    dtype = BFLOAT16_RUNS[folder](seed) if folder in BFLOAT16_RUNS else "float32"
+    overrides.append(f"agent.hidden_matmul_dtype={dtype}")
     composed = dataclasses.asdict(compose_train_config(overrides))
     for config in (recorded, composed):
         config.pop("progress")
@@ -145,9 +146,10 @@ def test_the_runs_behind_the_readme_ran_the_default(folder, seed):
     assert recorded == composed
 
 
-# runs made with agent.hidden_matmul_dtype=bfloat16, what the default's auto picks on their
-# CPU (the others ran float32, as the default did before auto); they kept every candidate
-BFLOAT16_RUNS = {"walker_bfloat16": "bfloat16"}
+# runs on a CPU with bfloat16 instructions once the default was auto: seeds 0-4 named bfloat16,
+# what auto picks there, seeds 5-9 ran auto itself; all kept every candidate. The runs of the
+# other folders ran float32, as the default did before auto
+BFLOAT16_RUNS = {"walker_bfloat16": lambda seed: "bfloat16" if seed < 5 else "auto"}
 # keys added after those runs, with the values that leave training as the runs had it
 ADDED_SINCE = {
     ("schedule", "walking_sigma_a"): None,
