@@ -115,7 +115,7 @@ SOLVED_KEYS = (
     [("walker_walking_lr", seed) for seed in range(5)]
     + [("walker_walking_lr_more", seed) for seed in range(5, 12)]
     + [("walker_solved", seed) for seed in range(6)]
-    + [("walker_bfloat16", seed) for seed in range(8)],
+    + [("walker_bfloat16", seed) for seed in range(10)],
 )
 def test_the_runs_behind_the_readme_ran_the_default(folder, seed):
     """README's first lines quote these runs: each run's config.yaml is what ``python

@@ -31,7 +31,10 @@ from walker_rl.selection import (
 from walker_rl.training import train
 
 # the default's walking cap needs scoring rounds; off, so runs with and without them compare
-RUN = [*TINY, "total_frames=600", "frames_per_batch=1", "schedule.walking_lr=null"]
+# float32 products: the seeds below were picked for what their runs do, which the default's
+# auto would change on a CPU with bfloat16 instructions
+FLOAT32 = "agent.hidden_matmul_dtype=float32"
+RUN = [*TINY, "total_frames=600", "frames_per_batch=1", "schedule.walking_lr=null", FLOAT32]
 EPISODES = 3  # selection episodes per score in these tests
 
 
@@ -390,6 +393,7 @@ RESUMED = [
     "total_frames=5000",
     "seed=6",  # new best averages before and after the resume, so rounds on both sides
     "checkpoint.save_buffer=true",
+    FLOAT32,
 ]
 
 
