@@ -80,11 +80,7 @@ def main() -> None:
         args.run_dir, args.episodes, args.eval_episodes = tiny_run(Path(scratch.name)), [2, 3], 2
     elif args.run_dir is None:
         parser.error("RUN_DIR is required (or --quick)")
-    if not candidate_path(args.run_dir / "checkpoints", 0).parent.is_dir():
-        sys.exit(
-            f"error: {args.run_dir}: no checkpoints/candidates/ (train it with "
-            "checkpoint.keep_candidates=true)"
-        )
+    require_candidates(args.run_dir)
     config = load_checkpoint(args.run_dir / "checkpoints" / "last.pt")["config"]
     terrain, own = config["env"]["terrain"], config["checkpoint"]["best_eval_episodes"]
     rounds = read_rounds(args.run_dir)
@@ -107,13 +103,32 @@ def main() -> None:
         print(SMOKE_TEST)
 
 
-def scored(run_dir: Path, episode: int, terrain: str, seeds: range) -> str:
-    """Table cells of the candidate of ``episode`` on ``seeds``: mean, min and falls."""
+def require_candidates(run_dir: Path) -> None:
+    """Exits with a one-line error unless ``run_dir`` kept its candidates."""
+    if not candidate_path(run_dir / "checkpoints", 0).parent.is_dir():
+        sys.exit(
+            f"error: {run_dir}: no checkpoints/candidates/ (train it with "
+            "checkpoint.keep_candidates=true)"
+        )
+
+
+def candidate_scores(run_dir: Path, episode: int, terrain: str, seeds: range) -> dict:
+    """The candidate of ``episode`` on ``seeds``: its mean and min return, falls, episodes."""
     state = load_checkpoint(candidate_path(run_dir / "checkpoints", episode))
     results, _ = run_episodes(actor_from_checkpoint(state), terrain, seeds)
     returns = [r.episode_return for r in results]
-    falls = sum(r.fell for r in results)
-    return f"{sum(returns) / len(returns):.1f} | {min(returns):.1f} | {falls} of {len(results)}"
+    return {
+        "mean": sum(returns) / len(returns),
+        "min": min(returns),
+        "falls": sum(r.fell for r in results),
+        "episodes": len(results),
+    }
+
+
+def scored(run_dir: Path, episode: int, terrain: str, seeds: range) -> str:
+    """Table cells of the candidate of ``episode`` on ``seeds``: mean, min and falls."""
+    score = candidate_scores(run_dir, episode, terrain, seeds)
+    return f"{score['mean']:.1f} | {score['min']:.1f} | {score['falls']} of {score['episodes']}"
 
 
 def compare_round_sizes(

@@ -7,7 +7,8 @@ RUN_DIR must have been trained with ``checkpoint.keep_candidates=true``. The act
 became ``best.pt`` (``evaluations.csv``'s kept rows), from the first walking round on
 (``summary.json``'s ``walking_episode``; without one, from the last ``best.pt``), are scored
 in order on ``--episodes`` noise-free episodes from env seed 1000 (``eval.py``'s) until one
-scores ``--target`` or more on average. Each row gives the run's wall time at the end of the
+scores ``--target`` or more on average (``selection_replay.py`` scores them, and makes the
+``--quick`` run). Each row gives the run's wall time at the end of the
 training episode that made the candidate (``episodes.csv``), before its scoring round; the
 last line names the first walker, and ``time_to_walker.json`` in RUN_DIR holds the rows.
 """
@@ -17,18 +18,14 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import sys
 import tempfile
 from pathlib import Path
 
 import torch
+from selection_replay import EVAL_SEED, candidate_scores, require_candidates, tiny_run
 
 from walker_rl.bench import SMOKE_TEST
-from walker_rl.bookkeeping import candidate_path
 from walker_rl.checkpoint import load_checkpoint
-from walker_rl.evaluation import actor_from_checkpoint, run_episodes
-
-EVAL_SEED = 1000  # eval.py's first env seed
 
 
 def main() -> None:
@@ -47,11 +44,7 @@ def main() -> None:
         args.run_dir, args.episodes = tiny_run(Path(scratch.name)), 1
     elif args.run_dir is None:
         parser.error("RUN_DIR is required (or --quick)")
-    if not candidate_path(args.run_dir / "checkpoints", 0).parent.is_dir():
-        sys.exit(
-            f"error: {args.run_dir}: no checkpoints/candidates/ (train it with "
-            "checkpoint.keep_candidates=true)"
-        )
+    require_candidates(args.run_dir)
     walker_search(args.run_dir, args.episodes, args.target)
     if args.quick:
         print(SMOKE_TEST)
@@ -71,20 +64,15 @@ def walker_search(run_dir: Path, episodes: int, target: float) -> list[dict]:
     print("|---|---|---|---|---|")
     rows: list[dict] = []
     for episode in (e for e in kept if e >= start):
-        state = load_checkpoint(candidate_path(run_dir / "checkpoints", episode))
-        results, _ = run_episodes(actor_from_checkpoint(state), terrain, seeds)
-        returns = [r.episode_return for r in results]
         row = {
             "episode": episode,
             "minutes": minutes[episode],
-            "mean": sum(returns) / len(returns),
-            "min": min(returns),
-            "falls": sum(r.fell for r in results),
+            **candidate_scores(run_dir, episode, terrain, seeds),
         }
         rows.append(row)
         print(
             f"| {episode} | {row['minutes']:.1f} | {row['mean']:.1f} | {row['min']:.1f} "
-            f"| {row['falls']} of {len(results)} |"
+            f"| {row['falls']} of {row['episodes']} |"
         )
         if row["mean"] >= target:
             break
@@ -99,27 +87,6 @@ def walker_search(run_dir: Path, episodes: int, target: float) -> list[dict]:
             f"{run_dir}: first walker at episode {walker['episode']}, {walker['minutes']:.1f} min"
         )
     return rows
-
-
-def tiny_run(root: Path) -> Path:
-    """A few hundred frames of ``python train.py`` with every candidate kept."""
-    from walker_rl.compose import compose_train_config
-    from walker_rl.training import train
-
-    cfg = compose_train_config(
-        [
-            "agent.hidden_sizes=[32,32]",
-            "agent.learning_starts=50",
-            "total_frames=300",
-            "progress=false",
-            "compile=false",
-            "logger=none",
-            "checkpoint.best_eval_episodes=2",
-            "checkpoint.keep_candidates=true",
-        ]
-    )
-    train(cfg, root)
-    return root
 
 
 if __name__ == "__main__":
