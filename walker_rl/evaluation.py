@@ -195,9 +195,10 @@ def evaluate(config: EvalConfig, output_dir: str | Path) -> dict[str, Any]:
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
     checkpoint = resolve_checkpoint(config.checkpoint)
-    state = load_checkpoint(checkpoint, map_location=resolve_device(config.device))
+    device = resolve_device(config.device)
+    state = load_checkpoint(checkpoint, map_location=device)
     try:
-        actor = actor_from_checkpoint(state, resolve_device(config.device))
+        actor = actor_from_checkpoint(state, device)
         trained_on = state["config"]["env"]["terrain"]
     except CheckpointError as error:
         raise CheckpointError(f"{checkpoint}: {error}") from None
@@ -213,7 +214,7 @@ def evaluate(config: EvalConfig, output_dir: str | Path) -> dict[str, Any]:
         "terrain": terrain,
         "seeds": [seeds[0], seeds[-1]],
         "max_steps": config.max_steps,
-        "hidden_matmul_dtype": hidden_matmul_dtype_of(state, resolve_device(config.device)),
+        "hidden_matmul_dtype": hidden_matmul_dtype_of(state, device),
         **summarize(results),
     }
     summary["videos"] = [
