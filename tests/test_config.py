@@ -164,6 +164,7 @@ ADDED_SINCE = {
     ("compile_min_frames",): 5000,
     ("agent", "acting_average_frames"): 0,
     ("agent", "hidden_matmul_dtype"): "float32",
+    ("replay", "reclip_rewards"): False,
 }
 
 
@@ -269,6 +270,7 @@ BAD_VALUES = [
     ("schedule=linear schedule.lr.horizon_scale=0", "schedule.lr.horizon_scale=0"),
     ("device=tpu", "device=tpu"),
     ("replay.capacity=500 agent.learning_starts=1000", "agent.learning_starts=1000"),
+    ("replay.reclip_rewards=true agent.n_steps=3", "agent.n_steps=3"),
     ("+agent.lrr=1", "agent.lrr"),
     (
         "schedule.walking_sigma_a=0.05 checkpoint.best_eval_episodes=0",
@@ -415,6 +417,7 @@ TRAIN_FREE = {
     "agent.critic_layer_norm",
     "agent.actor_layer_norm",
     "agent.fork.adaptive_weight",
+    "replay.reclip_rewards",
     "schedule.name",
     "wandb.project",
     "wandb.entity",

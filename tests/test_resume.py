@@ -703,3 +703,23 @@ def test_n_step_run_resumes_with_the_frames_that_wait_for_their_windows(device, 
     for key, value in a["agent"]["loss"].items():
         assert torch.equal(value, b["agent"]["loss"][key]), key
     assert [r["return"] for r in episodes(whole)] == [r["return"] for r in episodes(split)]
+
+
+def test_a_run_that_reclips_stored_rewards_resumes_to_the_same_episodes(tmp_path):
+    """The dump keeps the raw rewards, and a resumed run re-clips them at the bound the
+    schedule has reached, as the uninterrupted run does."""
+    whole, split = whole_and_resumed(*SMALL, "replay.reclip_rewards=true", tmp_path=tmp_path)
+    assert [r["return"] for r in episodes(whole)] == [r["return"] for r in episodes(split)]
+    a = load_checkpoint(whole / "checkpoints" / "last.pt")
+    b = load_checkpoint(split / "checkpoints" / "last.pt")
+    assert a["knobs"]["min_reward"] < -8.0  # the bound moved after the first falls were stored
+    for key, value in a["agent"]["loss"].items():
+        assert torch.equal(value, b["agent"]["loss"][key]), key
+    assert list((split / "checkpoints" / "buffer").rglob("raw_reward*"))
+    clipped_once = tmp_path / "clipped_once"
+    run_train(*SMALL, "total_episodes=4", run_dir=clipped_once)
+    c = load_checkpoint(clipped_once / "checkpoints" / "last.pt")
+    critics = [key for key in a["agent"]["loss"] if key.startswith("qvalue_network_params")]
+    assert critics and any(  # the critics learned from the re-clipped falls
+        not torch.equal(a["agent"]["loss"][key], c["agent"]["loss"][key]) for key in critics
+    )

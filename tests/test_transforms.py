@@ -1,4 +1,4 @@
-"""MinRewardClip and NStepReturn on real BipedalWalker rollouts."""
+"""MinRewardClip, ReplayedRewardClip and NStepReturn on real BipedalWalker rollouts."""
 
 import pytest
 import torch
@@ -7,8 +7,9 @@ from torchrl.envs import Compose, GymEnv, RewardSum, TransformedEnv
 from torchrl.envs.utils import check_env_specs
 
 from walker_rl.envs import CLIPPED_RETURN, RAW_RETURN, RAW_REWARD, make_env, reward_clip_of
+from walker_rl.replay import make_replay_buffer
 from walker_rl.training import STORED_KEYS
-from walker_rl.transforms import MinRewardClip, NStepReturn
+from walker_rl.transforms import MinRewardClip, NStepReturn, ReplayedRewardClip
 
 
 def falling_rollout(env, steps=400):
@@ -48,6 +49,35 @@ def test_bound_changes_while_running_without_rebuild():
     clip.min_reward = -100.0
     env.set_seed(0)
     assert falling_rollout(env)["next", "reward"][-1].item() == pytest.approx(-100.0)
+
+
+@pytest.mark.parametrize("sampler", ["uniform", "lap"])
+def test_replayed_clip_samples_the_falls_at_the_bound_of_the_moment(sampler):
+    env = make_env("normal", seed=0, min_reward=-8.0)
+    clip = reward_clip_of(env)
+    buffer = make_replay_buffer(100, sampler, reclip_from=clip)
+    buffer.extend(falling_rollout(env).select(*STORED_KEYS, ("next", RAW_REWARD)))
+    stored = buffer.storage[:]["next"].clone()
+    assert stored["reward"].min().item() == pytest.approx(-8.0)  # clipped when collected
+    for bound in (-8.0, -30.0, -100.0):
+        clip.min_reward = bound  # what the min-reward schedule does
+        sample = buffer.sample(500)["next"]
+        assert torch.equal(sample["reward"], sample[RAW_REWARD].clamp_min(bound))
+        assert sample["reward"].min().item() == pytest.approx(bound)  # the fall, re-clipped
+    assert torch.equal(buffer.storage[:]["next", "reward"], stored["reward"])  # as stored
+
+
+def test_replayed_clip_follows_the_source_after_a_state_load():
+    source = MinRewardClip(-8.0)
+    replayed = ReplayedRewardClip(source)
+    source.load_state_dict(MinRewardClip(-55.0).state_dict())  # a resumed run's env clip
+    assert replayed.min_reward == -55.0
+    assert "_bound" not in replayed.state_dict()  # the source's bound, not a copy of it
+
+
+def test_reclipping_needs_one_step_transitions():
+    with pytest.raises(ValueError, match="n_steps=1"):
+        make_replay_buffer(100, n_steps=3, reclip_from=MinRewardClip(-8.0))
 
 
 def test_reward_clip_of_finds_the_transform():

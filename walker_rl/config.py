@@ -229,6 +229,10 @@ class ReplayConfig:
     # (LAP: floor 1, alpha 0.4; new and overwritten items get the largest priority seen)
     priority_alpha: float = 0.4
     priority_floor: float = 1.0  # see priority_alpha
+    # true: the buffer keeps each raw reward and clips it at env.min_reward's value of the
+    # moment it is sampled (walker_rl.transforms.ReplayedRewardClip), so falls collected under
+    # an earlier, milder bound count at the scheduled one; false: clipped once, when collected
+    reclip_rewards: bool = False
 
     def __post_init__(self) -> None:
         _one_of("replay.sampler", self.sampler, SAMPLERS)
@@ -417,6 +421,11 @@ class TrainConfig:
             raise ConfigError(
                 f"agent.learning_starts={self.agent.learning_starts}: must not exceed "
                 f"replay.capacity={self.replay.capacity} (updates would never start)"
+            )
+        if self.replay.reclip_rewards and self.agent.n_steps > 1:
+            raise ConfigError(
+                f"agent.n_steps={self.agent.n_steps}: must be 1 with replay.reclip_rewards=true "
+                "(an n-step transition stores a sum of rewards, which cannot be clipped again)"
             )
         _one_of("compile_backend", self.compile_backend, COMPILE_BACKENDS)
         _at_least("compile_batch_step", self.compile_batch_step, 1)

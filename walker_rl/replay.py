@@ -14,7 +14,8 @@ from torchrl.data.replay_buffers.samplers import Sampler
 from torchrl.data.replay_buffers.storages import Storage
 
 from walker_rl.config import SAMPLERS
-from walker_rl.transforms import NStepReturn
+from walker_rl.envs import RAW_REWARD
+from walker_rl.transforms import MinRewardClip, NStepReturn, ReplayedRewardClip
 
 
 class FadeSampler(Sampler):
@@ -351,18 +352,27 @@ def make_replay_buffer(
     priority_floor: float = 1.0,
     n_steps: int = 1,
     gamma: float = 0.99,
+    reclip_from: MinRewardClip | None = None,
 ) -> TensorDictReplayBuffer:
     """A ``TensorDictReplayBuffer`` over a ``DirectGatherStorage`` of ``capacity`` transitions.
 
     The storage allocates its tensors on the first write. The batch size is given to each
     ``sample(batch_size)`` call, since the scheduler changes it while training runs. With
     ``n_steps > 1`` the buffer stores n-step transitions (``NStepReturn``, discounted by
-    ``gamma``).
+    ``gamma``). With ``reclip_from`` (an env's ``MinRewardClip``) each sample's reward is the
+    stored raw reward clipped at that clip's bound of the moment (``ReplayedRewardClip``).
     """
+    if n_steps > 1 and reclip_from is not None:
+        raise ValueError("reclip_from needs n_steps=1: an n-step reward is a sum of rewards")
+    transform = None
+    if n_steps > 1:
+        transform = NStepReturn(n_steps, gamma)
+    elif reclip_from is not None:
+        transform = ReplayedRewardClip(reclip_from, raw_key=("next", RAW_REWARD))
     return TensorDictReplayBuffer(
         storage=DirectGatherStorage(int(capacity), device=device),
         sampler=make_sampler(sampler, fade, int(capacity), priority_alpha, priority_floor),
-        transform=NStepReturn(n_steps, gamma) if n_steps > 1 else None,
+        transform=transform,
     )
 
 

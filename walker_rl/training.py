@@ -22,7 +22,7 @@ from walker_rl.bookkeeping import Bookkeeping, finished_episodes
 from walker_rl.buffer_dump import load_buffer
 from walker_rl.compiling import compile_or_fall_back
 from walker_rl.config import EPISODE_TIME_LIMIT, TrainConfig, resolve_device
-from walker_rl.envs import episode_seeder, make_env, reward_clip_of
+from walker_rl.envs import RAW_REWARD, episode_seeder, make_env, reward_clip_of
 from walker_rl.knobs import make_knobs, read_knobs
 from walker_rl.replay import is_prioritized, make_replay_buffer, n_step_return_of
 from walker_rl.rng import seed_everything, set_rng_state
@@ -169,7 +169,9 @@ def train(
         priority_floor=cfg.replay.priority_floor,
         n_steps=cfg.agent.n_steps,
         gamma=cfg.agent.gamma,
+        reclip_from=clip if cfg.replay.reclip_rewards else None,
     )
+    stored_keys = STORED_KEYS + ((("next", RAW_REWARD),) if cfg.replay.reclip_rewards else ())
     prioritized = is_prioritized(buffer)
     knobs = make_knobs(agent, clip)
     schedule = build_schedule_hook(cfg.schedule, read_knobs(agent, clip), knobs)
@@ -202,7 +204,7 @@ def train(
     with StopRequest() as stop:
         try:
             for batch in collector:
-                transitions = batch.select(*STORED_KEYS)
+                transitions = batch.select(*stored_keys)
                 buffer.extend(transitions)
                 frames += batch.numel()
                 bookkeeping.stored(transitions)

@@ -1,4 +1,5 @@
-"""TorchRL transforms: the paper's capped minimum reward (section 1.4), n-step TD targets."""
+"""TorchRL transforms: the paper's capped minimum reward (section 1.4), on the env or on the
+replay buffer, and n-step TD targets."""
 
 from __future__ import annotations
 
@@ -55,6 +56,11 @@ class MinRewardClip(Transform):
         """The current bound, as a Python float."""
         return float(self._min_reward)
 
+    @property
+    def bound(self) -> torch.Tensor:
+        """The current bound as a 0-d tensor, changed in place whenever ``min_reward`` is set."""
+        return self._min_reward
+
     @min_reward.setter
     def min_reward(self, value: float) -> None:
         value = float(value)
@@ -93,6 +99,57 @@ class MinRewardClip(Transform):
             device=spec.device,
             dtype=spec.dtype,
         )
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(min_reward={self.min_reward:g}, keys={self.in_keys})"
+
+
+class ReplayedRewardClip(Transform):
+    """A replay-buffer transform: each sampled reward is the stored raw reward, clipped at the
+    bound an env's ``MinRewardClip`` has now.
+
+    ``MinRewardClip`` clips rewards as they are collected, so a buffer filled while the
+    min-reward schedule lowers the bound holds falls at every bound it passed through (-8
+    from the first episodes, -100 from the last). On the buffer instead, every sampled fall
+    counts at today's bound, whenever it was collected, and the critics learn one reward
+    function at a time. The buffer must store the raw reward beside the clipped one.
+
+    Args:
+        source: the env's clip, whose bound this transform follows as it changes.
+        raw_key: where the buffer keeps the unclipped reward.
+        reward_key: the reward the loss reads, written on each sample.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+        >>> env_clip = MinRewardClip(-8.0)
+        >>> rb = TensorDictReplayBuffer(storage=LazyTensorStorage(10),
+        ...                             transform=ReplayedRewardClip(env_clip))
+        >>> raw = torch.tensor([[-100.0], [0.5]])
+        >>> _ = rb.extend(TensorDict({"next": {"raw_reward": raw,
+        ...     "reward": raw.clamp_min(-8.0)}}, batch_size=[2]))
+        >>> env_clip.min_reward = -30.0  # the schedule lowers the bound
+        >>> rb.sample(4)["next", "reward"].unique()
+        tensor([-30.0000,   0.5000])
+    """
+
+    def __init__(
+        self,
+        source: MinRewardClip,
+        raw_key: NestedKey = ("next", "raw_reward"),
+        reward_key: NestedKey = ("next", "reward"),
+    ) -> None:
+        super().__init__(in_keys=[raw_key], out_keys=[reward_key])
+        self._bound = source.bound  # the same tensor: it follows every change of the source
+
+    @property
+    def min_reward(self) -> float:
+        """The bound sampled rewards are clipped at now, the source's."""
+        return float(self._bound)
+
+    def _apply_transform(self, reward: torch.Tensor) -> torch.Tensor:
+        return reward.clamp_min(self.min_reward)
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(min_reward={self.min_reward:g}, keys={self.in_keys})"
