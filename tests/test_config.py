@@ -165,6 +165,7 @@ ADDED_SINCE = {
     ("agent", "acting_average_frames"): 0,
     ("agent", "hidden_matmul_dtype"): "float32",
     ("replay", "reclip_rewards"): False,
+    **{("schedule", name, "before_trigger"): None for name in SCHEDULED_PARAMS},
 }
 
 
@@ -393,6 +394,13 @@ TRAIN_OUT_OF_RANGE = {
     "schedule.min_reward.end": ["3"],
     "schedule.batch_size.end": ["0", "2000000", "100.5"],
     "schedule.updates_per_frame.end": ["0"],
+    "schedule.lr.before_trigger": ["0"],
+    "schedule.tau.before_trigger": ["0", "1.5"],
+    "schedule.sigma_a.before_trigger": ["-1"],
+    "schedule.sigma_t.before_trigger": ["-1"],
+    "schedule.min_reward.before_trigger": ["3"],
+    "schedule.batch_size.before_trigger": ["0", "100.5"],
+    "schedule.updates_per_frame.before_trigger": ["0"],
     "schedule.walking_sigma_a": ["-0.1", "inf"],
     "schedule.walking_lr": ["0", "inf"],
     "schedule.walking_return": ["nan"],

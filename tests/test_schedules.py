@@ -197,3 +197,29 @@ def test_a_cap_on_a_parameter_without_a_knob_is_refused(live):
     hook = build_schedule_hook(ScheduleConfig(), read_knobs(agent, clip), make_knobs(agent, clip))
     with pytest.raises(ValueError, match="'sigma'"):
         hook.cap("sigma", 0.1, current=0.2)
+
+
+@pytest.mark.parametrize("kind", ["linear", "constant"])
+def test_a_value_before_the_trigger_holds_until_it_and_the_schedule_starts_from_the_start(
+    live, kind
+):
+    agent, clip = live
+    config = ScheduleConfig(
+        stall_reward=60.0,
+        horizon=10,
+        sigma_a=ParamSchedule(kind=kind, end=0.08, before_trigger=0.3),
+    )
+    hook = build_schedule_hook(config, read_knobs(agent, clip), make_knobs(agent, clip))
+    assert "sigma_a" in config.active()
+    assert hook.apply_before_trigger() == {"sigma_a": 0.3}  # the first episode's
+    assert agent.exploration.sigma.item() == pytest.approx(0.3)
+    hook.on_episode_end(1, clipped_return=10.0)  # no trigger yet
+    assert agent.exploration.sigma.item() == pytest.approx(0.3)
+    hook.on_episode_end(2, clipped_return=80.0)  # trigger: t = 0, the start value
+    assert agent.exploration.sigma.item() == pytest.approx(0.18)
+    hook.on_episode_end(7, clipped_return=0.0)  # t = 5
+    expected = (0.18 + 0.08) / 2 if kind == "linear" else 0.18
+    assert agent.exploration.sigma.item() == pytest.approx(expected)
+    fresh = build_schedule_hook(config, {**read_knobs(agent, clip), "sigma_a": 0.18}, hook.knobs)
+    fresh.load_state_dict(hook.state_dict())  # a resumed run: fired, so no value before it
+    assert fresh.values(7) == pytest.approx(hook.values(7))

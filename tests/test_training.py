@@ -233,3 +233,24 @@ def test_scheduled_updates_per_frame_sets_the_updates_taken(tmp_path):
     tripled = summary.frames - int(rows[1]["frames"])
     assert one_per_frame + 2 * (tripled - cfg.frames_per_batch) <= summary.updates
     assert summary.updates <= one_per_frame + 2 * tripled
+
+
+@pytest.mark.parametrize("fires", [False, True])
+def test_exploration_noise_before_the_trigger_holds_until_it(fires, tmp_path):
+    cfg = compose_train_config(
+        [
+            *TINY,
+            "total_frames=5000",
+            "total_episodes=3",
+            f"schedule.stall_reward={-1000 if fires else 1000}",  # episode 1 fires, or none
+            "schedule.sigma_a.before_trigger=0.3",
+        ]
+    )
+    train(cfg, tmp_path)
+    sigmas = [float(r["sigma_a"]) for r in read_rows(tmp_path)]
+    start = cfg.agent.sigma_a  # the schedule's start, 0.18 in the default recipe
+    assert sigmas[0] == pytest.approx(0.3)  # the first episode's
+    if fires:  # the schedule from its start on: t = 0 for episode 2, then down
+        assert sigmas[1] == pytest.approx(start) and sigmas[2] < start
+    else:
+        assert sigmas[1:] == pytest.approx([0.3, 0.3])

@@ -249,6 +249,9 @@ class ParamSchedule:
     kind: str = "constant"  # constant | linear | cosine
     end: float | None = None  # value from t = horizon on; None keeps the start value
     horizon_scale: float = 1.0  # this parameter's horizon in units of schedule.horizon
+    # value held from the first episode until the trigger, where the schedule takes over from
+    # the start value; None: the start value before the trigger too (the paper)
+    before_trigger: float | None = None
 
 
 @dataclass
@@ -292,8 +295,10 @@ class ScheduleConfig:
             param: ParamSchedule = getattr(self, name)
             _one_of(f"schedule.{name}.kind", param.kind, SCHEDULE_KINDS)
             _positive(f"schedule.{name}.horizon_scale", param.horizon_scale)
-        if self.updates_per_frame.end is not None:
-            _positive("schedule.updates_per_frame.end", self.updates_per_frame.end)
+        for field_name in ("end", "before_trigger"):
+            value = getattr(self.updates_per_frame, field_name)
+            if value is not None:
+                _positive(f"schedule.updates_per_frame.{field_name}", value)
 
     def walking_ceilings(self) -> dict[str, float]:
         """The knobs capped once ``best.pt`` walks, by parameter name: ``walking_sigma_a`` and
@@ -302,9 +307,12 @@ class ScheduleConfig:
         return {name: value for name, value in ceilings.items() if value is not None}
 
     def active(self) -> dict[str, ParamSchedule]:
-        """The parameters that really change (kind not constant)."""
+        """The parameters that really change (kind not constant, or a value before the
+        trigger)."""
         return {
-            n: getattr(self, n) for n in SCHEDULED_PARAMS if getattr(self, n).kind != "constant"
+            name: param
+            for name in SCHEDULED_PARAMS
+            if (param := getattr(self, name)).kind != "constant" or param.before_trigger is not None
         }
 
 
@@ -445,9 +453,10 @@ class TrainConfig:
             "batch_size": _whole_number_at_least_one,
         }
         for name, check in end_checks.items():
-            end = getattr(self.schedule, name).end
-            if end is not None:
-                check(f"schedule.{name}.end", end)
+            for field_name in ("end", "before_trigger"):
+                value = getattr(getattr(self.schedule, name), field_name)
+                if value is not None:
+                    check(f"schedule.{name}.{field_name}", value)
         for name, ceiling in self.schedule.walking_ceilings().items():
             scored = self.schedule.walking_training_return is None
             if scored and self.checkpoint.best_eval_episodes < 1:

@@ -130,6 +130,8 @@ class ScheduleHook:
         schedules: parameter name -> schedule.
         knobs: parameter name -> setter on a live object (see ``walker_rl.knobs``).
         trigger: decides when ``t`` starts counting.
+        before_trigger: parameter name -> value held until the trigger fires (set for the
+            first episode by ``apply_before_trigger``); the others hold their start value.
 
     Examples:
         >>> applied = {}
@@ -153,18 +155,23 @@ class ScheduleHook:
         schedules: Mapping[str, Schedule],
         knobs: Mapping[str, Callable[[float], None]],
         trigger: StallTrigger,
+        before_trigger: Mapping[str, float] | None = None,
     ) -> None:
-        unknown = sorted(set(schedules) - set(knobs))
+        before_trigger = dict(before_trigger or {})
+        unknown = sorted((set(schedules) | set(before_trigger)) - set(knobs))
         if unknown:
             raise ValueError(f"no knob for scheduled parameter(s) {unknown}; have {sorted(knobs)}")
         self.schedules = dict(schedules)
         self.knobs = dict(knobs)
         self.trigger = trigger
+        self.before_trigger = before_trigger
         self.ceilings: dict[str, float] = {}  # set by cap(); each parameter stays at or below
 
     def values(self, episode: int) -> dict[str, float]:
         t = self.trigger.t(episode)
         values = {name: schedule(t) for name, schedule in self.schedules.items()}
+        if self.trigger.fired_at is None:
+            values.update(self.before_trigger)
         for name, ceiling in self.ceilings.items():
             if name in values:
                 values[name] = min(values[name], ceiling)
@@ -175,6 +182,12 @@ class ScheduleHook:
         for name, value in values.items():
             self.knobs[name](value)
         return values
+
+    def apply_before_trigger(self) -> dict[str, float]:
+        """Sets the values held until the trigger, for a run's first episode."""
+        for name, value in self.before_trigger.items():
+            self.knobs[name](value)
+        return dict(self.before_trigger)
 
     def on_episode_end(self, episode: int, clipped_return: float) -> dict[str, float]:
         """Feeds the trigger, then sets every parameter for the next episode."""
@@ -205,9 +218,11 @@ def build_schedule_hook(
     knobs: Mapping[str, Callable[[float], None]],
 ) -> ScheduleHook:
     """The hook for every parameter ``config`` schedules, each starting at ``starts[name]``."""
-    schedules = {}
+    schedules, before_trigger = {}, {}
     for name, param in config.active().items():
         end = starts[name] if param.end is None else param.end
         horizon = config.horizon * param.horizon_scale
         schedules[name] = make_schedule(param.kind, starts[name], end, horizon)
-    return ScheduleHook(schedules, knobs, StallTrigger(config.stall_reward))
+        if param.before_trigger is not None:
+            before_trigger[name] = param.before_trigger
+    return ScheduleHook(schedules, knobs, StallTrigger(config.stall_reward), before_trigger)

@@ -177,6 +177,7 @@ def train(
     schedule = build_schedule_hook(cfg.schedule, read_knobs(agent, clip), knobs)
     if resume is None:
         summary, tracker, frames, update_credit = Summary(), EpisodeTracker(), 0, 0.0
+        schedule.apply_before_trigger()
         if cfg.agent.random_init_episodes > 0:
             agent.reinit_actor()
     else:
