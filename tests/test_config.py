@@ -78,6 +78,9 @@ def test_the_default_is_the_walker_recipe_on_the_papers_final_set_up():
     del paper_schedules["batch_size"]
     schedules = cfg.schedule.active()
     schedules["tau"] = dataclasses.replace(schedules["tau"], end=paper_schedules["tau"].end)
+    # more exploration noise until the trigger, the paper's schedule from its start after it
+    assert schedules["sigma_a"].before_trigger == 0.3 > cfg.agent.sigma_a
+    schedules["sigma_a"] = dataclasses.replace(schedules["sigma_a"], before_trigger=None)
     assert schedules == paper_schedules
     assert (cfg.agent.lr, cfg.agent.sigma_a, cfg.replay.capacity) == (
         paper.agent.lr,
@@ -110,12 +113,27 @@ SOLVED_KEYS = (
 )
 
 
+# runs on a CPU with bfloat16 instructions once the default was auto: seeds 0-4 named bfloat16,
+# what auto picks there, seeds 5-9 ran auto itself; all kept every candidate. The runs of
+# walker_noise_before_trigger ran auto too; those of the other folders ran float32, as the
+# default did before auto
+BFLOAT16_RUNS = {
+    "walker_bfloat16": lambda seed: "bfloat16" if seed < 5 else "auto",
+    "walker_noise_before_trigger": lambda seed: "auto",
+}
+# the folders of runs that kept every best.pt candidate (seeds 10 and 11 too, in theirs)
+KEPT_CANDIDATES_RUNS = {"walker_bfloat16"}
+# the runs of the default once it held the exploration noise at 0.3 until the trigger
+NOISE_BEFORE_TRIGGER_SEEDS = 5
+
+
 @pytest.mark.parametrize(
     ("folder", "seed"),
     [("walker_walking_lr", seed) for seed in range(5)]
     + [("walker_walking_lr_more", seed) for seed in range(5, 12)]
     + [("walker_solved", seed) for seed in range(6)]
-    + [("walker_bfloat16", seed) for seed in range(10)],
+    + [("walker_bfloat16", seed) for seed in range(10)]
+    + [("walker_noise_before_trigger", seed) for seed in range(NOISE_BEFORE_TRIGGER_SEEDS)],
 )
 def test_the_runs_behind_the_readme_ran_the_default(folder, seed):
     """README's first lines quote these runs: each run's config.yaml is what ``python
@@ -128,9 +146,11 @@ def test_the_runs_behind_the_readme_ran_the_default(folder, seed):
     if folder == "walker_solved":
         keys = SOLVED_KEYS
     else:
-        kept = seed >= 10 or folder in BFLOAT16_RUNS
+        kept = seed >= 10 or folder in KEPT_CANDIDATES_RUNS
         keys = PROTOCOL_KEYS + (KEPT_CANDIDATES if kept else ())
     overrides = [key.format(seed=seed) for key in keys]
+    if folder != "walker_noise_before_trigger":  # the runs before it was the default
+        overrides.append("schedule.sigma_a.before_trigger=null")
     dtype = BFLOAT16_RUNS[folder](seed) if folder in BFLOAT16_RUNS else "float32"
     overrides.append(f"agent.hidden_matmul_dtype={dtype}")
     composed = dataclasses.asdict(compose_train_config(overrides))
@@ -146,10 +166,6 @@ def test_the_runs_behind_the_readme_ran_the_default(folder, seed):
     assert recorded == composed
 
 
-# runs on a CPU with bfloat16 instructions once the default was auto: seeds 0-4 named bfloat16,
-# what auto picks there, seeds 5-9 ran auto itself; all kept every candidate. The runs of the
-# other folders ran float32, as the default did before auto
-BFLOAT16_RUNS = {"walker_bfloat16": lambda seed: "bfloat16" if seed < 5 else "auto"}
 # keys added after those runs, with the values that leave training as the runs had it
 ADDED_SINCE = {
     ("schedule", "walking_sigma_a"): None,
