@@ -31,10 +31,17 @@ from walker_rl.selection import (
 from walker_rl.training import train
 
 # the default's walking cap needs scoring rounds; off, so runs with and without them compare
-# float32 products: the seeds below were picked for what their runs do, which the default's
-# auto would change on a CPU with bfloat16 instructions
-FLOAT32 = "agent.hidden_matmul_dtype=float32"
-RUN = [*TINY, "total_frames=600", "frames_per_batch=1", "schedule.walking_lr=null", FLOAT32]
+# float32 products and 0.18 noise before the trigger: the seeds below were picked for what
+# their runs do, which the default's auto (on a CPU with bfloat16 instructions) and its 0.3
+# noise until the trigger would change
+PICKED_TRAJECTORIES = ["agent.hidden_matmul_dtype=float32", "schedule.sigma_a.before_trigger=null"]
+RUN = [
+    *TINY,
+    "total_frames=600",
+    "frames_per_batch=1",
+    "schedule.walking_lr=null",
+    *PICKED_TRAJECTORIES,
+]
 EPISODES = 3  # selection episodes per score in these tests
 
 
@@ -393,7 +400,7 @@ RESUMED = [
     "total_frames=5000",
     "seed=6",  # new best averages before and after the resume, so rounds on both sides
     "checkpoint.save_buffer=true",
-    FLOAT32,
+    *PICKED_TRAJECTORIES,
 ]
 
 
