@@ -124,7 +124,7 @@ BFLOAT16_RUNS = {
 # the folders of runs that kept every best.pt candidate (seeds 10 and 11 too, in theirs)
 KEPT_CANDIDATES_RUNS = {"walker_bfloat16"}
 # the runs of the default once it held the exploration noise at 0.3 until the trigger
-NOISE_BEFORE_TRIGGER_SEEDS = 5
+NOISE_BEFORE_TRIGGER_SEEDS = 6
 
 
 @pytest.mark.parametrize(

@@ -312,10 +312,13 @@ def test_injected_nan_keeps_the_last_finite_checkpoints(tmp_path, monkeypatch):
     from walker_rl.training import NonFiniteError, train
 
     real_update = TD3Agent.update
+    injected_at = []
 
     def faulty_update(self, batch):
         losses = real_update(self, batch)
-        if self.num_updates == 250:  # after several episodes were checkpointed
+        checkpointed = (tmp_path / "checkpoints" / "last.pt").exists()
+        if self.num_updates >= 250 and checkpointed and not injected_at:
+            injected_at.append(self.num_updates)  # once episodes were checkpointed
             with torch.no_grad():
                 next(self.loss.parameters()).fill_(float("nan"))
             losses["q_mean"] = torch.tensor(float("nan"))
@@ -326,7 +329,7 @@ def test_injected_nan_keeps_the_last_finite_checkpoints(tmp_path, monkeypatch):
         train(compose_train_config([*TINY, "total_frames=3000"]), tmp_path)
     for name in ("last.pt", "best.pt"):
         state = load_checkpoint(tmp_path / "checkpoints" / name)
-        assert state["agent"]["num_updates"] < 250
+        assert state["agent"]["num_updates"] < injected_at[0]
         assert all(torch.isfinite(v).all() for v in state["agent"]["loss"].values())
     assert json.loads((tmp_path / "summary.json").read_text())["status"] == "failed"
 
