@@ -16,7 +16,7 @@ from torchrl.data import TensorSpec
 from torchrl.modules import AdditiveGaussianModule
 from torchrl.objectives import ValueEstimators
 
-from walker_rl.acting_average import ActingAverage, average_fraction
+from walker_rl.actor_average import ActorAverage, average_fraction
 from walker_rl.compiling import compile_loss
 from walker_rl.config import DEFAULT_COMPILE_BACKEND, AgentConfig, resolve_hidden_matmul_dtype
 from walker_rl.exploration import ColoredNoiseModule
@@ -57,6 +57,9 @@ class TD3Agent:
         >>> sorted(losses)
         ['loss_qvalue', 'q_mean']
     """
+
+    # the ActorAverage attributes, each averaging over config.<name>_frames env steps
+    _AVERAGES = ("acting_average", "candidate_average")
 
     # what update() may return, in updates.csv's column order
     METRICS: tuple[str, ...] = ("loss_qvalue", "q_mean", "loss_actor")
@@ -116,8 +119,12 @@ class TD3Agent:
         self.target_updater = make_soft_update(self.loss, config.tau)
         self.exploration = make_exploration_noise(action_spec, config, self.device)
         # the policy the collector runs: the actor, or a moving average of its weights
-        self.acting_average = ActingAverage(self.actor) if config.acting_average_frames else None
+        self.acting_average = ActorAverage(self.actor) if config.acting_average_frames else None
         acting = self.actor if self.acting_average is None else self.acting_average.module
+        # the actor best.pt's selector scores: the actor, or a moving average of its weights
+        self.candidate_average = (
+            ActorAverage(self.actor) if config.candidate_average_frames else None
+        )
         self.exploration_policy = TensorDictSequential(acting, self.exploration)
         # fused Adam: one kernel per step; about 10% faster updates than foreach here
         self.actor_optimizer = torch.optim.Adam(
@@ -181,23 +188,32 @@ class TD3Agent:
             loss_actor.backward()
             self.actor_optimizer.step()
             self.target_updater.step()
-            if self.acting_average is not None:
-                self.acting_average.step(
-                    average_fraction(
-                        self.config.acting_average_frames,
-                        self.updates_per_frame,
-                        self.config.policy_delay,
-                    )
+            for average, frames in self._averages():
+                average.step(
+                    average_fraction(frames, self.updates_per_frame, self.config.policy_delay)
                 )
             metrics["loss_actor"] = loss_actor.detach()
             metrics.update({name: info[name] for name in self._ACTOR_METRICS})
         return metrics
 
+    @property
+    def candidate_actor(self) -> TensorDictModule:
+        """The actor ``best.pt``'s selector scores: the online actor, or with
+        ``candidate_average_frames`` the moving average of its weights."""
+        return self.actor if self.candidate_average is None else self.candidate_average.module
+
+    def _averages(self) -> list[tuple[ActorAverage, int]]:
+        """The moving averages kept of the actor, each with the env steps it averages over."""
+        pairs = [
+            (getattr(self, name), getattr(self.config, f"{name}_frames")) for name in self._AVERAGES
+        ]
+        return [(average, frames) for average, frames in pairs if average is not None]
+
     def reinit_actor(self) -> None:
-        """Redraws the actor (``xavier_reinit_``); the acting average, if any, restarts from it."""
+        """Redraws the actor (``xavier_reinit_``); the moving averages, if any, restart from it."""
         xavier_reinit_(self.actor)
-        if self.acting_average is not None:
-            self.acting_average.reset()
+        for average, _ in self._averages():
+            average.reset()
 
     def _step_beside_critics(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
         """What else learns from every batch, after the critics and before the actor."""
@@ -214,8 +230,10 @@ class TD3Agent:
             "critic_optimizer": self.critic_optimizer.state_dict(),
             "num_updates": self.num_updates,
         }
-        if self.acting_average is not None:
-            state["acting_average"] = self.acting_average.state_dict()
+        for name in self._AVERAGES:
+            average = getattr(self, name)
+            if average is not None:
+                state[name] = average.state_dict()
         return state
 
     def load_state_dict(self, state: dict) -> None:
@@ -223,11 +241,14 @@ class TD3Agent:
         self.actor_optimizer.load_state_dict(state["actor_optimizer"])
         self.critic_optimizer.load_state_dict(state["critic_optimizer"])
         self.num_updates = int(state["num_updates"])
-        if self.acting_average is not None:
-            if "acting_average" in state:
-                self.acting_average.load_state_dict(state["acting_average"])
+        for name in self._AVERAGES:
+            average = getattr(self, name)
+            if average is None:
+                continue
+            if name in state:
+                average.load_state_dict(state[name])
             else:  # a checkpoint of a run without it
-                self.acting_average.reset()
+                average.reset()
 
 
 class ForkAgent(TD3Agent):

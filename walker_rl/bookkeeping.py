@@ -244,7 +244,7 @@ class Bookkeeping:
         if summary.best_avg10 is None or avg10 > summary.best_avg10:
             summary.best_avg10 = avg10
             with training_rng_kept():  # so scoring leaves training as it was
-                kept = self.selector.keep(self.agent.actor, n, episode_frames, avg10)
+                kept = self.selector.keep(self.agent.candidate_actor, n, episode_frames, avg10)
             if kept:
                 summary.best_score, summary.best_episode = self.selector.best_score, n
                 self.cap_once_walking(n)  # before the save, so best.pt records the cap
@@ -252,6 +252,9 @@ class Bookkeeping:
             if not (kept or keep_candidate) or not parameters_finite(self.agent):
                 return  # a non-finite state: the next update's check stops the run
             state = self.checkpoint_state(frames, update_credit)
+            if self.agent.candidate_average is not None:
+                # eval.py plays the actor that was scored (actor_from_checkpoint)
+                state["scored_actor"] = self.agent.candidate_actor.state_dict()
             if kept:
                 save_checkpoint(self.checkpoints / "best.pt", state)
             if keep_candidate:

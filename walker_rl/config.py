@@ -173,9 +173,13 @@ class AgentConfig:
     # LAP replay is paired with, so that prioritising by max(|delta|, 1) stays unbiased)
     critic_loss: str = "l2"
     # 0: the collector acts with the online actor (TD3's). N > 0: with an exponential moving
-    # average of the actor's weights over about N env steps (walker_rl.acting_average), so
+    # average of the actor's weights over about N env steps (walker_rl.actor_average), so
     # that one gradient step's swing in the actor does not play a whole episode
     acting_average_frames: int = 0
+    # 0: best.pt's selector scores the online actor. N > 0: it scores an exponential moving
+    # average of the actor's weights over about N env steps, and best.pt keeps that average
+    # when it wins; training is unchanged (the collector acts with acting_average_frames' policy)
+    candidate_average_frames: int = 0
     # float32 | bfloat16 | auto: the dtype of the matrix products between hidden layers
     # (400 -> 300) of the actor and the critics (walker_rl.networks.BFloat16Linear); parameters,
     # gradients, Adam, the first and the last layer stay float32. bfloat16 pays on CPUs with
@@ -208,6 +212,7 @@ class AgentConfig:
         _at_least("agent.random_init_episodes", self.random_init_episodes, 0)
         _one_of("agent.critic_loss", self.critic_loss, CRITIC_LOSSES)
         _at_least("agent.acting_average_frames", self.acting_average_frames, 0)
+        _at_least("agent.candidate_average_frames", self.candidate_average_frames, 0)
         _one_of("agent.hidden_matmul_dtype", self.hidden_matmul_dtype, HIDDEN_MATMUL_DTYPES)
 
     @property

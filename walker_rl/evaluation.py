@@ -54,7 +54,11 @@ def hidden_matmul_dtype_of(state: dict[str, Any], device: str | torch.device) ->
 def actor_from_checkpoint(
     state: dict[str, Any], device: str | torch.device = "cpu"
 ) -> TensorDictModule:
-    """Rebuilds the actor from what the checkpoint records: sizes, layers and weights."""
+    """Rebuilds the actor from what the checkpoint records: sizes, layers and weights.
+
+    The weights are the ones ``best.pt``'s selector scored (``"scored_actor"``, written with
+    ``agent.candidate_average_frames``) where the checkpoint has them, else the online actor's.
+    """
     try:
         actor = make_actor(
             state["observation_size"],
@@ -64,12 +68,14 @@ def actor_from_checkpoint(
             layer_norm=state["config"]["agent"].get("actor_layer_norm", False),
             hidden_matmul_dtype=hidden_matmul_dtype_of(state, device),
         )
-        prefix = "actor_network_params."  # TD3Loss holds the online actor's weights
-        weights = {
-            key[len(prefix) :]: value
-            for key, value in state["agent"]["loss"].items()
-            if key.startswith(prefix)
-        }
+        weights = state.get("scored_actor")
+        if weights is None:
+            prefix = "actor_network_params."  # TD3Loss holds the online actor's weights
+            weights = {
+                key[len(prefix) :]: value
+                for key, value in state["agent"]["loss"].items()
+                if key.startswith(prefix)
+            }
         actor.load_state_dict(weights)
     except (KeyError, RuntimeError, TypeError, ValueError) as error:
         raise CheckpointError(f"checkpoint does not hold a usable actor ({error})") from None

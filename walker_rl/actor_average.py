@@ -1,4 +1,8 @@
-"""``ActingAverage``: the collector acts with a moving average of the actor's weights."""
+"""``ActorAverage``: an exponential moving average of the actor's weights.
+
+The collector can act with one (``agent.acting_average_frames``), and ``best.pt``'s
+candidates can be one (``agent.candidate_average_frames``).
+"""
 
 from __future__ import annotations
 
@@ -8,14 +12,16 @@ import torch
 from tensordict.nn import TensorDictModule
 
 
-class ActingAverage:
-    """An exponential moving average of an actor's weights, the policy that collects data.
+class ActorAverage:
+    """An exponential moving average of an actor's weights (Polyak averaging of the policy).
 
     Near the first walks the actor's fall rate swings from one episode's weights to the
     next (docs/results.md: consecutive ``best.pt`` candidates walking 20 of 20 evaluation
-    episodes and falling in 4), because every gradient step moves it. Acting with an average
-    of the recent weights (Polyak averaging of the policy) plays steadier episodes; TD3 learns
-    off-policy, so its updates do not care which policy collected the data.
+    episodes and falling in 4), because every gradient step moves it. An average of the
+    recent weights does not follow one step's swing: as the collecting policy it plays
+    steadier episodes (TD3 learns off-policy, so its updates do not care which policy
+    collected the data), and as ``best.pt``'s candidate it is the actor of the last stretch
+    of updates rather than of the last one.
 
     ``step(fraction)`` moves the average that fraction of the way to the actor's current
     weights; ``reset()`` copies them (after a re-initialisation, and at the start).
@@ -27,7 +33,7 @@ class ActingAverage:
         >>> import torch
         >>> from walker_rl.networks import make_actor
         >>> actor = make_actor(24, 4, [8])
-        >>> average = ActingAverage(actor)
+        >>> average = ActorAverage(actor)
         >>> with torch.no_grad():
         ...     _ = [p.add_(1.0) for p in actor.parameters()]
         >>> average.step(0.25)
