@@ -427,49 +427,71 @@ def test_a_bfloat16_agent_updates_and_its_checkpoint_plays_the_same_actor(env, b
         actor_from_checkpoint(state)
 
 
-AVERAGED = AgentConfig(hidden_sizes=[32, 24], acting_average_frames=50, policy_delay=1)
+AVERAGES = ["acting_average", "candidate_average"]
 
 
-def test_the_collector_acts_with_the_average_which_follows_the_actor(env, batch):
-    agent = TD3Agent(24, env.action_spec, AVERAGED)
+def averaged(average: str) -> AgentConfig:
+    """Small networks, one actor update per update, and ``average`` over 50 env steps."""
+    return AgentConfig(hidden_sizes=[32, 24], policy_delay=1, **{f"{average}_frames": 50})
+
+
+def test_the_collector_acts_with_the_acting_average(env):
+    agent = TD3Agent(24, env.action_spec, averaged("acting_average"))
     acting = agent.exploration_policy[0]
     assert acting is agent.acting_average.module and acting is not agent.actor
-    start = [p.clone() for p in acting.parameters()]
+    assert agent.candidate_actor is agent.actor
+
+
+def test_best_pt_scores_the_candidate_average_and_the_collector_the_actor(env):
+    agent = TD3Agent(24, env.action_spec, averaged("candidate_average"))
+    assert agent.exploration_policy[0] is agent.actor
+    assert agent.candidate_actor is agent.candidate_average.module
+    assert agent.candidate_actor is not agent.actor
+
+
+@pytest.mark.parametrize("average", AVERAGES)
+def test_the_average_follows_the_actor(env, batch, average):
+    agent = TD3Agent(24, env.action_spec, averaged(average))
+    module = getattr(agent, average).module
+    start = [p.clone() for p in module.parameters()]
     assert all(torch.equal(a, b) for a, b in zip(start, agent.actor.parameters(), strict=True))
     agent.update(batch)  # one actor update: the average moves 1/50 of the way
-    for before, online, average in zip(
-        start, agent.actor.parameters(), acting.parameters(), strict=True
+    for before, online, moved in zip(
+        start, agent.actor.parameters(), module.parameters(), strict=True
     ):
         assert not torch.equal(online, before)
-        assert torch.allclose(average, before + (online - before) / 50, atol=1e-7)
-    assert not any(p.requires_grad for p in acting.parameters())
+        assert torch.allclose(moved, before + (online - before) / 50, atol=1e-7)
+    assert not any(p.requires_grad for p in module.parameters())
 
 
-def test_reinit_actor_restarts_the_average_from_the_new_draw(env, batch):
-    agent = TD3Agent(24, env.action_spec, AVERAGED)
+@pytest.mark.parametrize("average", AVERAGES)
+def test_reinit_actor_restarts_the_average_from_the_new_draw(env, batch, average):
+    agent = TD3Agent(24, env.action_spec, averaged(average))
     agent.update(batch)
     agent.reinit_actor()
-    pairs = zip(agent.actor.parameters(), agent.acting_average.module.parameters(), strict=True)
-    assert all(torch.equal(online, average) for online, average in pairs)
+    module = getattr(agent, average).module
+    pairs = zip(agent.actor.parameters(), module.parameters(), strict=True)
+    assert all(torch.equal(online, moved) for online, moved in pairs)
 
 
-def test_the_average_is_saved_and_restored_with_the_agent(env, batch):
-    agent = TD3Agent(24, env.action_spec, AVERAGED)
+@pytest.mark.parametrize("average", AVERAGES)
+def test_the_average_is_saved_and_restored_with_the_agent(env, batch, average):
+    agent = TD3Agent(24, env.action_spec, averaged(average))
     for _ in range(3):
         agent.update(batch)
-    restored = TD3Agent(24, env.action_spec, AVERAGED)
+    restored = TD3Agent(24, env.action_spec, averaged(average))
     restored.load_state_dict(agent.state_dict())
     pairs = zip(
-        agent.acting_average.module.parameters(),
-        restored.acting_average.module.parameters(),
+        getattr(agent, average).module.parameters(),
+        getattr(restored, average).module.parameters(),
         strict=True,
     )
     assert all(torch.equal(a, b) for a, b in pairs)
     # a checkpoint of a run without the average starts it from the restored actor
     plain = TD3Agent(24, env.action_spec, HP)
     plain.update(batch)
-    late = TD3Agent(24, env.action_spec, AVERAGED)
+    late = TD3Agent(24, env.action_spec, averaged(average))
     late.load_state_dict(plain.state_dict())
-    pairs = zip(plain.actor.parameters(), late.acting_average.module.parameters(), strict=True)
+    pairs = zip(plain.actor.parameters(), getattr(late, average).module.parameters(), strict=True)
     assert all(torch.equal(a, b) for a, b in pairs)
-    assert "acting_average" not in plain.state_dict()
+    assert average not in plain.state_dict()

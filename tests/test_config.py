@@ -179,6 +179,7 @@ ADDED_SINCE = {
     # the runs were far longer than this, so they compiled as compile_min_frames=5000 would
     ("compile_min_frames",): 5000,
     ("agent", "acting_average_frames"): 0,
+    ("agent", "candidate_average_frames"): 0,
     ("agent", "hidden_matmul_dtype"): "float32",
     ("replay", "reclip_rewards"): False,
     **{("schedule", name, "before_trigger"): None for name in SCHEDULED_PARAMS},
@@ -383,6 +384,7 @@ TRAIN_OUT_OF_RANGE = {
     "agent.random_init_episodes": ["-1"],
     "agent.critic_loss": ["l1"],
     "agent.acting_average_frames": ["-1"],
+    "agent.candidate_average_frames": ["-1"],
     "agent.hidden_matmul_dtype": ["float16"],
     "agent.kind": ["sac"],
     "agent.exploration_noise": ["pink"],

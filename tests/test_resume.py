@@ -49,6 +49,11 @@ def episodes(run_dir):
         return list(csv.DictReader(file))
 
 
+def rounds(run_dir):
+    with open(run_dir / "evaluations.csv", newline="") as file:
+        return list(csv.DictReader(file))
+
+
 @pytest.mark.parametrize("device", DEVICES)
 def test_resume_reaches_the_state_of_an_uninterrupted_run(device, tmp_path):
     whole, split = whole_and_resumed(*SMALL, f"device={device}", tmp_path=tmp_path)
@@ -80,16 +85,19 @@ def test_a_run_with_colored_noise_resumes_to_the_same_episodes(tmp_path):
         assert torch.equal(value, b["agent"]["loss"][key]), key
 
 
-def test_a_run_acting_with_the_weight_average_resumes_to_the_same_episodes(tmp_path):
+@pytest.mark.parametrize("average", ["acting_average", "candidate_average"])
+def test_a_run_with_a_weight_average_resumes_to_the_same_episodes(tmp_path, average):
     whole, split = whole_and_resumed(
-        *SMALL, "agent.acting_average_frames=200", "agent.random_init_episodes=2", tmp_path=tmp_path
+        *SMALL, f"agent.{average}_frames=200", "agent.random_init_episodes=2", tmp_path=tmp_path
     )
     rows_a, rows_b = episodes(whole), episodes(split)
     assert [r["return"] for r in rows_a] == [r["return"] for r in rows_b]
+    scored_a, scored_b = rounds(whole), rounds(split)
+    assert scored_a and [r["score"] for r in scored_a] == [r["score"] for r in scored_b]
     a = load_checkpoint(whole / "checkpoints" / "last.pt")["agent"]
     b = load_checkpoint(split / "checkpoints" / "last.pt")["agent"]
-    for key, value in a["acting_average"].items():
-        assert torch.equal(value, b["acting_average"][key]), key
+    for key, value in a[average].items():
+        assert torch.equal(value, b[average][key]), key
         assert not torch.equal(value, a["loss"][f"actor_network_params.{key}"]), key
 
 

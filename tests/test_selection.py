@@ -146,6 +146,41 @@ def test_kept_candidates_are_every_scored_actor_and_leave_training_as_it_was(run
     assert not (scored / "checkpoints" / "candidates").exists()  # off by default
 
 
+def test_with_a_candidate_average_best_pt_holds_the_average_it_scored(runs, tmp_path):
+    cfg = compose_train_config(
+        [
+            *RUN,
+            "seed=6",
+            f"checkpoint.best_eval_episodes={EPISODES}",
+            "checkpoint.keep_candidates=true",
+            "agent.candidate_average_frames=200",
+        ]
+    )
+    train(cfg, tmp_path)
+    _, scored = runs
+    assert without_timing(read_csv(tmp_path / "episodes.csv")) == without_timing(
+        read_csv(scored / "episodes.csv")
+    )  # training is the same: only what is scored changes
+    rounds = read_csv(tmp_path / "evaluations.csv")
+    assert [r["score"] for r in rounds] != [
+        r["score"] for r in read_csv(scored / "evaluations.csv")
+    ]
+    candidates = tmp_path / "checkpoints" / "candidates"
+    for row in rounds:  # each file holds the average its round scored, not the online actor
+        state = load_checkpoint(candidates / f"episode_{row['episode']}.pt")
+        actor = actor_from_checkpoint(state)
+        assert torch.equal(
+            flat({"loss": actor.state_dict()}), flat({"loss": state["scored_actor"]})
+        )
+        online = state["agent"]["loss"]["actor_network_params.module.0.0.weight"]
+        assert not torch.equal(state["scored_actor"]["module.0.0.weight"], online)
+        returns = full_returns(actor, int(row["round"]))
+        assert min(returns[: int(row["played"])]) == pytest.approx(float(row["score"]), abs=1e-3)
+    best = load_checkpoint(tmp_path / "checkpoints" / "best.pt")
+    assert "scored_actor" in best
+    assert "scored_actor" not in load_checkpoint(tmp_path / "checkpoints" / "last.pt")
+
+
 def flat(agent_state: dict) -> torch.Tensor:
     return torch.cat([value.flatten().float() for value in agent_state["loss"].values()])
 
