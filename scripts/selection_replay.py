@@ -74,13 +74,9 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="a smoke test on a tiny run")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    scratch = run_dir_or_tiny_run(parser, args)  # noqa: F841 (the tiny run lives until the end)
     if args.quick:
-        print(SMOKE_TEST)
-        scratch = tempfile.TemporaryDirectory()
-        args.run_dir, args.episodes, args.eval_episodes = tiny_run(Path(scratch.name)), [2, 3], 2
-    elif args.run_dir is None:
-        parser.error("RUN_DIR is required (or --quick)")
-    require_candidates(args.run_dir)
+        args.episodes, args.eval_episodes = [2, 3], 2
     config = load_checkpoint(args.run_dir / "checkpoints" / "last.pt")["config"]
     terrain, own = config["env"]["terrain"], config["checkpoint"]["best_eval_episodes"]
     rounds = read_rounds(args.run_dir)
@@ -101,6 +97,23 @@ def main() -> None:
         compare_round_sizes(args.run_dir, rounds, terrain, args.episodes, seeds)
     if args.quick:
         print(SMOKE_TEST)
+
+
+def run_dir_or_tiny_run(
+    parser: argparse.ArgumentParser, args: argparse.Namespace
+) -> tempfile.TemporaryDirectory | None:
+    """The run a script reads: with ``--quick`` (after the smoke-test banner) a fresh tiny
+    run in a scratch directory, returned to be kept until the end, put in ``args.run_dir``;
+    else ``RUN_DIR``, required. Either way it must have kept its candidates."""
+    scratch = None
+    if args.quick:
+        print(SMOKE_TEST)
+        scratch = tempfile.TemporaryDirectory()
+        args.run_dir = tiny_run(Path(scratch.name))
+    elif args.run_dir is None:
+        parser.error("RUN_DIR is required (or --quick)")
+    require_candidates(args.run_dir)
+    return scratch
 
 
 def require_candidates(run_dir: Path) -> None:

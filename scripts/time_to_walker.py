@@ -18,11 +18,10 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import tempfile
 from pathlib import Path
 
 import torch
-from selection_replay import EVAL_SEED, candidate_scores, require_candidates, tiny_run
+from selection_replay import EVAL_SEED, candidate_scores, run_dir_or_tiny_run
 
 from walker_rl.bench import SMOKE_TEST
 from walker_rl.checkpoint import load_checkpoint
@@ -38,13 +37,9 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="a smoke test on a tiny run")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    scratch = run_dir_or_tiny_run(parser, args)  # noqa: F841 (the tiny run lives until the end)
     if args.quick:
-        print(SMOKE_TEST)
-        scratch = tempfile.TemporaryDirectory()
-        args.run_dir, args.episodes = tiny_run(Path(scratch.name)), 1
-    elif args.run_dir is None:
-        parser.error("RUN_DIR is required (or --quick)")
-    require_candidates(args.run_dir)
+        args.episodes = 1
     walker_search(args.run_dir, args.episodes, args.target)
     if args.quick:
         print(SMOKE_TEST)
