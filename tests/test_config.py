@@ -115,16 +115,20 @@ SOLVED_KEYS = (
 
 # runs on a CPU with bfloat16 instructions once the default was auto: seeds 0-4 named bfloat16,
 # what auto picks there, seeds 5-9 ran auto itself; all kept every candidate. The runs of
-# walker_noise_before_trigger ran auto too; those of the other folders ran float32, as the
-# default did before auto
+# walker_noise_before_trigger and walker_candidate_average ran auto too; those of the other
+# folders ran float32, as the default did before auto
 BFLOAT16_RUNS = {
     "walker_bfloat16": lambda seed: "bfloat16" if seed < 5 else "auto",
     "walker_noise_before_trigger": lambda seed: "auto",
+    "walker_candidate_average": lambda seed: "auto",
 }
-# the folders of runs that kept every best.pt candidate (seeds 10 and 11 too, in theirs)
+# the folders of runs that kept every best.pt candidate (seeds 10 and 11 too, in theirs, and
+# seeds 5 and 6 of walker_candidate_average)
 KEPT_CANDIDATES_RUNS = {"walker_bfloat16"}
-# the runs of the default once it held the exploration noise at 0.3 until the trigger
-NOISE_BEFORE_TRIGGER_SEEDS = 6
+# the runs of the default once it held the exploration noise at 0.3 until the trigger, and
+# once best.pt's candidates were the moving average of the actor's weights
+NOISE_BEFORE_TRIGGER_SEEDS = 7
+CANDIDATE_AVERAGE_SEEDS = 6
 
 
 @pytest.mark.parametrize(
@@ -133,7 +137,8 @@ NOISE_BEFORE_TRIGGER_SEEDS = 6
     + [("walker_walking_lr_more", seed) for seed in range(5, 12)]
     + [("walker_solved", seed) for seed in range(6)]
     + [("walker_bfloat16", seed) for seed in range(10)]
-    + [("walker_noise_before_trigger", seed) for seed in range(NOISE_BEFORE_TRIGGER_SEEDS)],
+    + [("walker_noise_before_trigger", seed) for seed in range(NOISE_BEFORE_TRIGGER_SEEDS)]
+    + [("walker_candidate_average", seed) for seed in range(CANDIDATE_AVERAGE_SEEDS)],
 )
 def test_the_runs_behind_the_readme_ran_the_default(folder, seed):
     """README's first lines quote these runs: each run's config.yaml is what ``python
@@ -146,11 +151,17 @@ def test_the_runs_behind_the_readme_ran_the_default(folder, seed):
     if folder == "walker_solved":
         keys = SOLVED_KEYS
     else:
-        kept = seed >= 10 or folder in KEPT_CANDIDATES_RUNS
+        kept = (
+            seed >= 10
+            or folder in KEPT_CANDIDATES_RUNS
+            or (folder == "walker_candidate_average" and seed >= 5)
+        )
         keys = PROTOCOL_KEYS + (KEPT_CANDIDATES if kept else ())
     overrides = [key.format(seed=seed) for key in keys]
-    if folder != "walker_noise_before_trigger":  # the runs before it was the default
-        overrides.append("schedule.sigma_a.before_trigger=null")
+    if folder != "walker_candidate_average":  # the runs before it was the default
+        overrides.append("agent.candidate_average_frames=0")
+        if folder != "walker_noise_before_trigger":
+            overrides.append("schedule.sigma_a.before_trigger=null")
     dtype = BFLOAT16_RUNS[folder](seed) if folder in BFLOAT16_RUNS else "float32"
     overrides.append(f"agent.hidden_matmul_dtype={dtype}")
     composed = dataclasses.asdict(compose_train_config(overrides))

@@ -40,6 +40,7 @@ RUN = [
     "total_frames=600",
     "frames_per_batch=1",
     "schedule.walking_lr=null",
+    "agent.candidate_average_frames=0",  # the online actor is scored; the average's test sets it
     *PICKED_TRAJECTORIES,
 ]
 EPISODES = 3  # selection episodes per score in these tests

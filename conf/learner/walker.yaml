@@ -14,6 +14,10 @@ agent:
   # about 1.9x faster compiled updates and 1.7x the frames per second there, and as few
   # episodes to 300 on five seeds (docs/results.md)
   hidden_matmul_dtype: auto
+  # best.pt's candidates are a moving average of the actor's weights over about 1,000 env
+  # steps: on seeds 0-4 its best.pt fell 7 times in 100 evaluation episodes against 14 when
+  # the online actor was scored, in as many episodes to 300 (docs/results.md)
+  candidate_average_frames: 1000
 env:
   recipe:
     # soft-update rate per target update, start -> end. The paper tuned 0.25 -> 0.05 at one
