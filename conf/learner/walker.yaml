@@ -16,7 +16,7 @@ agent:
   hidden_matmul_dtype: auto
   # best.pt's candidates are a moving average of the actor's weights over about 1,000 env
   # steps: on seeds 0-4 its best.pt fell 7 times in 100 evaluation episodes against 14 when
-  # the online actor was scored, in as many episodes to 300 (docs/results.md)
+  # the online actor was scored; 300 at a median of 89 episodes against 85 (docs/results.md)
   candidate_average_frames: 1000
 env:
   recipe:
