@@ -128,7 +128,7 @@ KEPT_CANDIDATES_RUNS = {"walker_bfloat16"}
 # the runs of the default once it held the exploration noise at 0.3 until the trigger, and
 # once best.pt's candidates were the moving average of the actor's weights
 NOISE_BEFORE_TRIGGER_SEEDS = 7
-CANDIDATE_AVERAGE_SEEDS = 6
+CANDIDATE_AVERAGE_SEEDS = 8
 
 
 @pytest.mark.parametrize(
