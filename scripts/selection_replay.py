@@ -102,9 +102,10 @@ def main() -> None:
 def run_dir_or_tiny_run(
     parser: argparse.ArgumentParser, args: argparse.Namespace
 ) -> tempfile.TemporaryDirectory | None:
-    """The run a script reads: with ``--quick`` (after the smoke-test banner) a fresh tiny
-    run in a scratch directory, returned to be kept until the end, put in ``args.run_dir``;
-    else ``RUN_DIR``, required. Either way it must have kept its candidates."""
+    """Sets ``args.run_dir`` to the run a script reads: with ``--quick`` (after the smoke-test
+    banner) a fresh tiny run in a scratch directory, which it returns for the caller to keep
+    until the end; else ``RUN_DIR``, required (and None is returned). Either way the run must
+    have kept its candidates."""
     scratch = None
     if args.quick:
         print(SMOKE_TEST)

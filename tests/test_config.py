@@ -123,7 +123,7 @@ BFLOAT16_RUNS = {
     "walker_candidate_average": lambda seed: "auto",
 }
 # the folders of runs that kept every best.pt candidate (seeds 10 and 11 too, in theirs, and
-# seeds 5 and 6 of walker_candidate_average)
+# seeds 5-7 of walker_candidate_average)
 KEPT_CANDIDATES_RUNS = {"walker_bfloat16"}
 # the runs of the default once it held the exploration noise at 0.3 until the trigger, and
 # once best.pt's candidates were the moving average of the actor's weights

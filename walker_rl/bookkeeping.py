@@ -253,7 +253,8 @@ class Bookkeeping:
                 return  # a non-finite state: the next update's check stops the run
             state = self.checkpoint_state(frames, update_credit)
             if self.agent.candidate_average is not None:
-                # eval.py plays the actor that was scored (actor_from_checkpoint)
+                # eval.py plays the actor that was scored (actor_from_checkpoint); the agent's
+                # own state keeps the online actor, which a resume continues from
                 state["scored_actor"] = self.agent.candidate_actor.state_dict()
             if kept:
                 save_checkpoint(self.checkpoints / "best.pt", state)

@@ -16,7 +16,9 @@ agent:
   hidden_matmul_dtype: auto
   # best.pt's candidates are a moving average of the actor's weights over about 1,000 env
   # steps: on seeds 0-4 its best.pt fell 7 times in 100 evaluation episodes against 14 when
-  # the online actor was scored; 300 at a median of 89 episodes against 85 (docs/results.md)
+  # the online actor was scored; 300 at a median of 89 episodes against 85 and 56,152 frames
+  # against 34,677: the average walks a round at another episode than the actor, which moves
+  # the walking_lr cap, and the runs part there (docs/results.md)
   candidate_average_frames: 1000
 env:
   recipe:
