@@ -58,9 +58,6 @@ class TD3Agent:
         ['loss_qvalue', 'q_mean']
     """
 
-    # the ActorAverage attributes, each averaging over config.<name>_frames env steps
-    _AVERAGES = ("acting_average", "candidate_average")
-
     # what update() may return, in updates.csv's column order
     METRICS: tuple[str, ...] = ("loss_qvalue", "q_mean", "loss_actor")
     # entries of the actor loss's info that update() returns with loss_actor
@@ -125,6 +122,15 @@ class TD3Agent:
         self.candidate_average = (
             ActorAverage(self.actor) if config.candidate_average_frames else None
         )
+        # those of the two that are on, by state_dict key, with the env steps each averages over
+        self._averages = {
+            name: (average, frames)
+            for name, average, frames in (
+                ("acting_average", self.acting_average, config.acting_average_frames),
+                ("candidate_average", self.candidate_average, config.candidate_average_frames),
+            )
+            if average is not None
+        }
         self.exploration_policy = TensorDictSequential(acting, self.exploration)
         # fused Adam: one kernel per step; about 10% faster updates than foreach here
         self.actor_optimizer = torch.optim.Adam(
@@ -188,7 +194,7 @@ class TD3Agent:
             loss_actor.backward()
             self.actor_optimizer.step()
             self.target_updater.step()
-            for average, frames in self._averages():
+            for average, frames in self._averages.values():
                 average.step(
                     average_fraction(frames, self.updates_per_frame, self.config.policy_delay)
                 )
@@ -202,17 +208,10 @@ class TD3Agent:
         ``candidate_average_frames`` the moving average of its weights."""
         return self.actor if self.candidate_average is None else self.candidate_average.module
 
-    def _averages(self) -> list[tuple[ActorAverage, int]]:
-        """The moving averages kept of the actor, each with the env steps it averages over."""
-        pairs = [
-            (getattr(self, name), getattr(self.config, f"{name}_frames")) for name in self._AVERAGES
-        ]
-        return [(average, frames) for average, frames in pairs if average is not None]
-
     def reinit_actor(self) -> None:
         """Redraws the actor (``xavier_reinit_``); the moving averages, if any, restart from it."""
         xavier_reinit_(self.actor)
-        for average, _ in self._averages():
+        for average, _ in self._averages.values():
             average.reset()
 
     def _step_beside_critics(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
@@ -230,10 +229,8 @@ class TD3Agent:
             "critic_optimizer": self.critic_optimizer.state_dict(),
             "num_updates": self.num_updates,
         }
-        for name in self._AVERAGES:
-            average = getattr(self, name)
-            if average is not None:
-                state[name] = average.state_dict()
+        for name, (average, _) in self._averages.items():
+            state[name] = average.state_dict()
         return state
 
     def load_state_dict(self, state: dict) -> None:
@@ -241,10 +238,7 @@ class TD3Agent:
         self.actor_optimizer.load_state_dict(state["actor_optimizer"])
         self.critic_optimizer.load_state_dict(state["critic_optimizer"])
         self.num_updates = int(state["num_updates"])
-        for name in self._AVERAGES:
-            average = getattr(self, name)
-            if average is None:
-                continue
+        for name, (average, _) in self._averages.items():
             if name in state:
                 average.load_state_dict(state[name])
             else:  # a checkpoint of a run without it
