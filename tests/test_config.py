@@ -122,9 +122,16 @@ BFLOAT16_RUNS = {
     "walker_noise_before_trigger": lambda seed: "auto",
     "walker_candidate_average": lambda seed: "auto",
 }
-# the folders of runs that kept every best.pt candidate (seeds 10 and 11 too, in theirs, and
-# seeds 5-7 of walker_candidate_average)
-KEPT_CANDIDATES_RUNS = {"walker_bfloat16"}
+# the runs that kept every best.pt candidate, by folder: whether its seed did
+KEPT_CANDIDATES_RUNS = {
+    "walker_walking_lr_more": lambda seed: seed >= 10,
+    "walker_bfloat16": lambda seed: True,
+    "walker_candidate_average": lambda seed: seed >= 5,
+}
+# what python train.py gained after the runs of the other folders, in order, each as the
+# override that turns it off; a folder here ran the default with its first n of them
+DEFAULT_CHANGES = ("schedule.sigma_a.before_trigger=null", "agent.candidate_average_frames=0")
+DEFAULT_CHANGES_RUN = {"walker_noise_before_trigger": 1, "walker_candidate_average": 2}
 # the runs of the default once it held the exploration noise at 0.3 until the trigger, and
 # once best.pt's candidates were the moving average of the actor's weights
 NOISE_BEFORE_TRIGGER_SEEDS = 7
@@ -151,17 +158,10 @@ def test_the_runs_behind_the_readme_ran_the_default(folder, seed):
     if folder == "walker_solved":
         keys = SOLVED_KEYS
     else:
-        kept = (
-            seed >= 10
-            or folder in KEPT_CANDIDATES_RUNS
-            or (folder == "walker_candidate_average" and seed >= 5)
-        )
+        kept = folder in KEPT_CANDIDATES_RUNS and KEPT_CANDIDATES_RUNS[folder](seed)
         keys = PROTOCOL_KEYS + (KEPT_CANDIDATES if kept else ())
     overrides = [key.format(seed=seed) for key in keys]
-    if folder != "walker_candidate_average":  # the runs before it was the default
-        overrides.append("agent.candidate_average_frames=0")
-        if folder != "walker_noise_before_trigger":
-            overrides.append("schedule.sigma_a.before_trigger=null")
+    overrides += DEFAULT_CHANGES[DEFAULT_CHANGES_RUN.get(folder, 0) :]
     dtype = BFLOAT16_RUNS[folder](seed) if folder in BFLOAT16_RUNS else "float32"
     overrides.append(f"agent.hidden_matmul_dtype={dtype}")
     composed = dataclasses.asdict(compose_train_config(overrides))
