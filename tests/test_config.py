@@ -100,7 +100,8 @@ PROTOCOL_KEYS = (
 )
 
 
-# seeds 10 and 11 also kept every best.pt candidate (training is the same either way: tested)
+# the key of the runs that kept every best.pt candidate (KEPT_CANDIDATES_RUNS; training is the
+# same either way: tested)
 KEPT_CANDIDATES = ("checkpoint.keep_candidates=true",)
 # the runs on to Gym's "solved": no early stop at the first 300, 250 episodes at most
 SOLVED_KEYS = (

@@ -170,9 +170,8 @@ def test_with_a_candidate_average_best_pt_holds_the_average_it_scored(runs, tmp_
     for row in rounds:  # each file holds the average its round scored, not the online actor
         state = load_checkpoint(candidates / f"episode_{row['episode']}.pt")
         actor = actor_from_checkpoint(state)
-        assert torch.equal(
-            flat({"loss": actor.state_dict()}), flat({"loss": state["scored_actor"]})
-        )
+        assert actor.state_dict().keys() == state["scored_actor"].keys()
+        assert all(torch.equal(v, state["scored_actor"][k]) for k, v in actor.state_dict().items())
         online = state["agent"]["loss"]["actor_network_params.module.0.0.weight"]
         assert not torch.equal(state["scored_actor"]["module.0.0.weight"], online)
         returns = full_returns(actor, int(row["round"]))
