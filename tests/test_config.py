@@ -149,8 +149,9 @@ CANDIDATE_AVERAGE_SEEDS = 8
     + [("walker_candidate_average", seed) for seed in range(CANDIDATE_AVERAGE_SEEDS)],
 )
 def test_the_runs_behind_the_readme_ran_the_default(folder, seed):
-    """README's first lines quote these runs: each run's config.yaml is what ``python
-    train.py`` composes now, with only the protocol's keys added (``progress``, the progress
+    """README and docs/results.md's Findings quote these runs as ``python train.py``, now or
+    with its later changes turned off: each run's config.yaml is what ``python train.py``
+    composes now, with only the protocol's keys added (``progress``, the progress
     bar, either way) and ``agent.hidden_matmul_dtype`` as the default's ``auto`` resolves
     on a CPU with bfloat16 instructions (``BFLOAT16_RUNS``) or as the runs before that default
     had it (float32)."""
