@@ -17,6 +17,7 @@ SCRIPTS = ROOT / "scripts"
 # the arguments of each script's quick run; RUN is replaced by a tiny run's directory and
 # TMP by a fresh directory
 QUICK_ARGS = {
+    "candidate_falls.py": ["--quick"],
     "checkpoint_replay.py": ["RUN", "--checkpoint", "last.pt", "--episodes", "1"],
     "collection_parts.py": ["--quick"],
     "critic_loop_update.py": ["--quick"],
@@ -33,6 +34,7 @@ QUICK_ARGS = {
 }
 # what each one's output must hold beyond a markdown table row or its summary line
 EXPECTED = {
+    "candidate_falls.py": "| candidate of episode | sigma_a | online actor: falls, mean |",
     "checkpoint_replay.py": "| episode | recorded return (length) | noisy policy | actor alone |",
     "collection_parts.py": "| Collector, 10 frames per batch |",
     "critic_loop_update.py": "| compiled update, critics one by one |",
