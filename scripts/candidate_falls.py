@@ -24,6 +24,7 @@ from selection_replay import EVAL_SEED, run_dir_or_tiny_run
 from tensordict.nn import TensorDictModule
 
 from walker_rl.agent import TD3Agent
+from walker_rl.bench import SMOKE_TEST
 from walker_rl.bookkeeping import candidate_path
 from walker_rl.checkpoint import load_checkpoint
 from walker_rl.config import AgentConfig
@@ -70,6 +71,8 @@ def main() -> None:
             cells.append(cell(results))
         print(f"| {episode} | {sigma:.3f} | " + " | ".join(cells) + " |")
     print(f"| all {len(episodes)} | | " + " | ".join(cell(totals[p]) for p in PLAYERS) + " |")
+    if args.quick:
+        print(SMOKE_TEST)
 
 
 def play_three_ways(path: Path, seeds: range) -> tuple[float, list[list[EpisodeResult]]]:
