@@ -9,8 +9,10 @@ state, which the collector acts with) and, with ``agent.candidate_average_frames
 average of its weights that ``best.pt``'s selector scored (``scored_actor``). Each candidate
 plays the same ``--episodes`` episodes from env seed 1000 (``eval.py``'s) three ways: the
 online actor without noise, the collector's policy (the online actor with the exploration
-noise of the checkpoint's ``sigma_a``), and the scored actor without noise. The table gives
-each one's falls and mean return per candidate, and the totals.
+noise of the checkpoint's ``sigma_a``; with ``agent.acting_average_frames``, the acting
+average with that noise), and the scored actor without noise. The table gives each one's
+falls and mean return per candidate, and the totals. The noise is one stream seeded at 0 and
+drawn candidate after candidate, so the same command gives the same table.
 """
 
 from __future__ import annotations
@@ -19,18 +21,13 @@ import argparse
 from pathlib import Path
 
 import torch
-from checkpoint_replay import ObservationPolicy
+from checkpoint_replay import agent_from_checkpoint
 from selection_replay import EVAL_SEED, run_dir_or_tiny_run
-from tensordict.nn import TensorDictModule
 
-from walker_rl.agent import TD3Agent
 from walker_rl.bench import SMOKE_TEST
 from walker_rl.bookkeeping import candidate_path
 from walker_rl.checkpoint import load_checkpoint
-from walker_rl.config import AgentConfig
-from walker_rl.envs import make_env
 from walker_rl.evaluation import EpisodeResult, actor_from_checkpoint, run_episodes
-from walker_rl.knobs import set_exploration_sigma
 
 PLAYERS = ("online actor", "online actor + noise", "scored actor")
 
@@ -46,8 +43,8 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="a smoke test on a tiny run")
     args = parser.parse_args()
     torch.set_num_threads(1)
-    torch.manual_seed(0)  # the exploration noise's draws
     scratch = run_dir_or_tiny_run(parser, args)  # noqa: F841 (the tiny run lives until the end)
+    torch.manual_seed(0)  # one stream of exploration noise, drawn candidate after candidate
     if args.quick:
         args.episodes = 1
     checkpoints = args.run_dir / "checkpoints"
@@ -78,21 +75,14 @@ def main() -> None:
 def play_three_ways(path: Path, seeds: range) -> tuple[float, list[list[EpisodeResult]]]:
     """The checkpoint's ``sigma_a`` and the episodes of each of ``PLAYERS`` on ``seeds``."""
     state = load_checkpoint(path)
-    config, sigma = state["config"], state["knobs"]["sigma_a"]
-    terrain = config["env"]["terrain"]
-    agent = TD3Agent(
-        state["observation_size"], make_env(terrain).action_spec, AgentConfig(**config["agent"])
-    )
-    agent.load_state_dict(state["agent"])
-    set_exploration_sigma(agent.exploration, sigma)
-    noisy = TensorDictModule(
-        ObservationPolicy(agent.exploration_policy), in_keys=["observation"], out_keys=["action"]
-    )
-    actors = (agent.actor, noisy, actor_from_checkpoint(state))
-    return sigma, [run_episodes(actor, terrain, seeds)[0] for actor in actors]
+    agent, noisy_policy = agent_from_checkpoint(state)
+    actors = (agent.actor, noisy_policy, actor_from_checkpoint(state))
+    terrain = state["config"]["env"]["terrain"]
+    return state["knobs"]["sigma_a"], [run_episodes(actor, terrain, seeds)[0] for actor in actors]
 
 
 def cell(results: list[EpisodeResult]) -> str:
+    """A table cell: falls out of the episodes played, and their mean return."""
     mean = sum(r.episode_return for r in results) / len(results)
     return f"{sum(r.fell for r in results)} of {len(results)}, {mean:.1f}"
 

@@ -21,7 +21,7 @@ from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
 from torch import nn
 
-from walker_rl.agent import TD3Agent
+from walker_rl.agent import TD3Agent, make_agent
 from walker_rl.checkpoint import load_checkpoint
 from walker_rl.config import AgentConfig
 from walker_rl.envs import make_env
@@ -42,6 +42,20 @@ class ObservationPolicy(nn.Module):
         return self.policy(TensorDict({"observation": observation}))["action"]
 
 
+def agent_from_checkpoint(state: dict) -> tuple[TD3Agent, TensorDictModule]:
+    """The whole agent a training checkpoint holds, its exploration noise at the checkpoint's
+    ``sigma_a``, and the collector's noisy policy as a module ``run_episodes`` can play."""
+    config = state["config"]
+    action_spec = make_env(config["env"]["terrain"]).action_spec
+    agent = make_agent(state["observation_size"], action_spec, AgentConfig(**config["agent"]))
+    agent.load_state_dict(state["agent"])
+    set_exploration_sigma(agent.exploration, state["knobs"]["sigma_a"])
+    noisy_policy = TensorDictModule(
+        ObservationPolicy(agent.exploration_policy), in_keys=["observation"], out_keys=["action"]
+    )
+    return agent, noisy_policy
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -55,19 +69,13 @@ def main() -> None:
     state = load_checkpoint(args.run_dir / "checkpoints" / args.checkpoint)
     config, knobs = state["config"], state["knobs"]
     terrain = config["env"]["terrain"]
-    action_spec = make_env(terrain).action_spec
-    agent = TD3Agent(state["observation_size"], action_spec, AgentConfig(**config["agent"]))
-    agent.load_state_dict(state["agent"])
-    set_exploration_sigma(agent.exploration, knobs["sigma_a"])
+    agent, noisy_policy = agent_from_checkpoint(state)
     recorded = {int(row["episode"]): row for row in read_episodes(args.run_dir / "episodes.csv")}
     episodes_done, sigma = state["summary"]["episodes"], knobs["sigma_a"]
     print(f"{args.checkpoint}: after episode {episodes_done}, sigma_a {sigma:.3f}")
     print("| episode | recorded return (length) | noisy policy | actor alone |")
     print("|---|---|---|---|")
     seeds = [config["seed"] + episode for episode in args.episodes]
-    noisy_policy = TensorDictModule(
-        ObservationPolicy(agent.exploration_policy), in_keys=["observation"], out_keys=["action"]
-    )
     noisy, _ = run_episodes(noisy_policy, terrain, seeds)
     alone, _ = run_episodes(agent.actor, terrain, seeds)
     for episode, with_noise, without in zip(args.episodes, noisy, alone, strict=True):

@@ -4,8 +4,8 @@
 # size held at agent.batch_size (100): the learner takes more updates rather than larger ones.
 # Once best.pt's actor has walked a whole scoring round, the learning rate stays at or below
 # walking_lr: on five paired seeds that reached a 10-episode average of 300 at a median of 94
-# episodes against at least 116 without it (docs/results.md); a cap of 0.00003 was no sooner on
-# five more paired seeds. schedule.walking_lr=null turns it off.
+# episodes against at least 116 without it (docs/results.md); capped at 0.00003 instead, seeds 0-4
+# of this default reached 300 sooner on two and later on three. schedule.walking_lr=null: no cap.
 # Until the trigger the exploration noise is 0.3, then the schedule runs from the recipe's 0.18:
 # on seeds 0-9 the trigger came at a median episode of 29 against 39 (docs/results.md).
 # schedule.sigma_a.before_trigger=null keeps 0.18 before the trigger too.
