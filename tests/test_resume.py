@@ -647,14 +647,16 @@ def test_resume_writes_through_no_link_planted_in_the_run_directory(tmp_path):
     assert not (run / "episodes.csv").is_symlink()
 
 
-@pytest.mark.parametrize("knob,ceiling", [("sigma_a", 0.02), ("lr", 5e-6)])
+@pytest.mark.parametrize(
+    "knob,ceiling", [("sigma_a", 0.02), ("lr", 5e-6), ("updates_per_frame", 0.5)]
+)
 @pytest.mark.parametrize("walking_return,capped", [(-1000.0, True), (1000.0, False)])
 def test_a_walking_cap_holds_after_a_walking_round_and_resume_keeps_it(
     knob, ceiling, walking_return, capped, tmp_path
 ):
     """Any first round passes a walking_return of -1000 and none passes 1000: the cap of
-    schedule.walking_sigma_a / walking_lr holds from the episode after the first kept round,
-    through a resume, or never comes."""
+    schedule.walking_sigma_a / walking_lr / walking_updates_per_frame holds from the episode
+    after the first kept round, through a resume, or never comes."""
     options = [
         f"schedule.walking_{knob}={ceiling}",
         f"schedule.walking_return={walking_return}",

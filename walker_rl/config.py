@@ -280,6 +280,10 @@ class ScheduleConfig:
     # below walking_lr, so the updates change a walking actor less. None: off here and in the
     # paper's schedules; conf/schedule/walker.yaml, python train.py's default, sets 0.0001.
     walking_lr: float | None = None
+    # The same for the updates per env step (agent.updates_per_frame): after that round they
+    # stay at or below walking_updates_per_frame, so each frame of the long walking episodes
+    # costs fewer updates. None: off.
+    walking_updates_per_frame: float | None = None
     walking_return: float = 300.0  # the return of every episode that counts as walking
     # Also counts as walking, for both caps: one training episode (with exploration noise)
     # returning this much or more, which comes before a whole noise-free round does. None: only
@@ -292,6 +296,8 @@ class ScheduleConfig:
             _at_least("schedule.walking_sigma_a", self.walking_sigma_a, 0.0)
         if self.walking_lr is not None:
             _positive("schedule.walking_lr", self.walking_lr)
+        if self.walking_updates_per_frame is not None:
+            _positive("schedule.walking_updates_per_frame", self.walking_updates_per_frame)
         _finite("schedule.walking_return", self.walking_return)
         if self.walking_training_return is not None:
             _finite("schedule.walking_training_return", self.walking_training_return)
@@ -306,9 +312,13 @@ class ScheduleConfig:
                 _positive(f"schedule.updates_per_frame.{field_name}", value)
 
     def walking_ceilings(self) -> dict[str, float]:
-        """The knobs capped once ``best.pt`` walks, by parameter name: ``walking_sigma_a`` and
-        ``walking_lr`` where set."""
-        ceilings = {"sigma_a": self.walking_sigma_a, "lr": self.walking_lr}
+        """The knobs capped once ``best.pt`` walks, by parameter name: ``walking_sigma_a``,
+        ``walking_lr`` and ``walking_updates_per_frame`` where set."""
+        ceilings = {
+            "sigma_a": self.walking_sigma_a,
+            "lr": self.walking_lr,
+            "updates_per_frame": self.walking_updates_per_frame,
+        }
         return {name: value for name, value in ceilings.items() if value is not None}
 
     def active(self) -> dict[str, ParamSchedule]:
