@@ -22,7 +22,7 @@ from pathlib import Path
 
 import torch
 from checkpoint_replay import agent_from_checkpoint
-from selection_replay import EVAL_SEED, run_dir_or_tiny_run
+from selection_replay import EVAL_SEED, read_rounds, run_dir_or_tiny_run
 
 from walker_rl.bench import SMOKE_TEST
 from walker_rl.bookkeeping import candidate_path
@@ -48,10 +48,7 @@ def main() -> None:
     if args.quick:
         args.episodes = 1
     checkpoints = args.run_dir / "checkpoints"
-    episodes = sorted(
-        int(path.stem.removeprefix("episode_"))
-        for path in candidate_path(checkpoints, 0).parent.glob("episode_*.pt")
-    )
+    episodes = [int(row["episode"]) for row in read_rounds(args.run_dir)]  # one file per round
     episodes = [e for e in episodes if args.first <= e <= args.last]
     if not episodes:
         parser.error(f"no kept candidate in episodes {args.first}..{args.last}")

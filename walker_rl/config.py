@@ -285,7 +285,7 @@ class ScheduleConfig:
     # costs fewer updates. None: off.
     walking_updates_per_frame: float | None = None
     walking_return: float = 300.0  # the return of every episode that counts as walking
-    # Also counts as walking, for both caps: one training episode (with exploration noise)
+    # Also counts as walking, for every cap above: one training episode (with exploration noise)
     # returning this much or more, which comes before a whole noise-free round does. None: only
     # best.pt's scoring rounds count.
     walking_training_return: float | None = None
