@@ -6,6 +6,8 @@
 # walking_lr: on five paired seeds that reached a 10-episode average of 300 at a median of 94
 # episodes against at least 116 without it (docs/results.md); capped at 0.00003 instead, seeds 0-4
 # of this default reached 300 sooner on two and later on three. schedule.walking_lr=null: no cap.
+# Two updates per frame from that round on (schedule.walking_updates_per_frame=2, off) took
+# fewer updates but reached 300 later on four of six seeds (docs/results.md).
 # Until the trigger the exploration noise is 0.3, then the schedule runs from the recipe's 0.18:
 # on seeds 0-9 the trigger came at a median episode of 29 against 39 (docs/results.md).
 # schedule.sigma_a.before_trigger=null keeps 0.18 before the trigger too.
