@@ -12,7 +12,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from walker_rl.cli import run_entry_point
+from walker_rl.cli import eval_output_dir_error, run_entry_point
 from walker_rl.config import ConfigError, EvalConfig
 from walker_rl.config_loading import load_config, register_defaults
 
@@ -38,4 +38,9 @@ def main(cfg: DictConfig) -> float:
 
 if __name__ == "__main__":
     # nothing is written until every episode has been played, so a Ctrl-C leaves no file
-    run_entry_point(main, Path(__file__).resolve().parent.joinpath("conf", "eval"), EvalConfig)
+    run_entry_point(
+        main,
+        Path(__file__).resolve().parent.joinpath("conf", "eval"),
+        EvalConfig,
+        also=eval_output_dir_error,
+    )

@@ -77,8 +77,10 @@ def main(cfg: DictConfig) -> float | None:
             checkpoint = None
             refuse_existing_run(run_dir)
     except (ConfigError, CheckpointError) as error:
-        if cfg.resume:  # the refused resume's own Hydra record, written a moment ago
-            shutil.rmtree(Path(run_dir, hydra_config.output_subdir), ignore_errors=True)
+        record = Path(run_dir, hydra_config.output_subdir or ".")
+        if cfg.resume and record.name.startswith(".hydra-resume-"):
+            # the refused resume's own Hydra record, written a moment ago
+            shutil.rmtree(record, ignore_errors=True)
         fail(str(error), 2)
     from walker_rl.training import NonFiniteError, train
 

@@ -119,6 +119,24 @@ def test_eval_py_reports_a_bad_value_in_one_line(arg, expected, tmp_path):
     assert result.stderr == expected
 
 
+def test_eval_py_refuses_to_write_into_a_training_run(tmp_path):
+    record = tmp_path / ".hydra" / "overrides.yaml"
+    record.parent.mkdir()
+    record.write_text("- seed=3\n")
+    (tmp_path / "episodes.csv").write_text("episode,return\n")
+    result = run("eval.py", f"checkpoint={tmp_path}", f"hydra.run.dir={tmp_path}")
+    assert result.returncode == 2
+    assert result.stderr == (
+        f"error: hydra.run.dir={tmp_path}: holds a training run, whose .hydra/ record eval.py "
+        f"would overwrite; give the evaluation a directory of its own, e.g. "
+        f"hydra.run.dir={tmp_path / 'eval'}\n"
+    )
+    assert record.read_text() == "- seed=3\n" and sorted(p.name for p in tmp_path.iterdir()) == [
+        ".hydra",
+        "episodes.csv",
+    ]
+
+
 @pytest.mark.parametrize(
     "content,cause",
     [

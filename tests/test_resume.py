@@ -119,6 +119,9 @@ def files_of(directory: Path) -> dict[str, bytes]:
         (["target_avg10=-1000", "total_episodes=5"], "has reached target_avg10=-1000"),
         (["-m", "total_episodes=2"], "not in a multirun"),
         (["hydra.run.dir={other}", "total_episodes=2"], "continues in its own directory"),
+        # the run's own folders must not become the refused resume's record, removed again
+        (["hydra.output_subdir=.hydra", "agent.lr=0.1"], "leave hydra.output_subdir out"),
+        (["hydra.output_subdir=", "agent.lr=0.1"], "leave hydra.output_subdir out"),
     ],
 )
 def test_resume_refuses_a_different_run(overrides, message, tmp_path):

@@ -120,7 +120,8 @@ def output_dir_error(argv: Sequence[str]) -> str | None:
     Checked before Hydra starts, since Hydra writes its own files (``.hydra/``) into the run
     directory before ``train.py`` can look: a new run into a directory that holds a run, a
     sweep into one that holds runs, a resume into another directory than the run's own or
-    inside a multirun (whose jobs write into the sweep's directories).
+    inside a multirun (whose jobs write into the sweep's directories), or with its own
+    ``hydra.output_subdir``.
     """
     given = dict(_overrides(argv))
     multirun = any(arg in ("-m", "--multirun") for arg in argv)
@@ -134,11 +135,31 @@ def output_dir_error(argv: Sequence[str]) -> str | None:
                 f"hydra.run.dir={run_dir}: a resumed run continues in its own directory "
                 f"(resume={resume}); leave hydra.run.dir out"
             )
+        if "hydra.output_subdir" in given:
+            # a resume keeps Hydra's record in a new .hydra-resume-* folder of its own, which
+            # a refused resume removes again: another name could be one of the run's folders
+            return (
+                f"hydra.output_subdir={given['hydra.output_subdir']}: a resumed run writes "
+                "Hydra's record into a new .hydra-resume-* folder; leave hydra.output_subdir out"
+            )
         return None
     if not multirun and run_dir and "$" not in run_dir and holds_run(run_dir):
         return existing_run_error(run_dir)
     if multirun and sweep_dir and "$" not in sweep_dir and _holds_runs(Path(sweep_dir)):
         return f"hydra.sweep.dir={sweep_dir}: already holds runs; choose another directory"
+    return None
+
+
+def eval_output_dir_error(argv: Sequence[str]) -> str | None:
+    """What is wrong with where an ``eval.py`` command line would write, or None: a training
+    run's directory, whose ``.hydra/`` record Hydra would overwrite with the evaluation's."""
+    run_dir = dict(_overrides(argv)).get("hydra.run.dir")
+    if run_dir and "$" not in run_dir and holds_run(run_dir):
+        return (
+            f"hydra.run.dir={run_dir}: holds a training run, whose .hydra/ record eval.py "
+            f"would overwrite; give the evaluation a directory of its own, e.g. "
+            f"hydra.run.dir={Path(run_dir) / 'eval'}"
+        )
     return None
 
 

@@ -130,7 +130,7 @@ class ReplayedRewardClip(Transform):
         >>> _ = rb.extend(TensorDict({"next": {"raw_reward": raw,
         ...     "reward": raw.clamp_min(-8.0)}}, batch_size=[2]))
         >>> env_clip.min_reward = -30.0  # the schedule lowers the bound
-        >>> rb.sample(4)["next", "reward"].unique()
+        >>> rb[:]["next", "reward"].flatten()  # rb.sample(...) reads it the same way
         tensor([-30.0000,   0.5000])
     """
 
