@@ -15,7 +15,7 @@ from conftest import NEEDS_CUDA, ROOT, TINY, run_train
 
 from walker_rl.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from walker_rl.config import resolve_hidden_matmul_dtype
-from walker_rl.evaluation import load_actor, run_episodes, summarize
+from walker_rl.evaluation import load_actor, run_episodes, run_name_of, summarize
 
 
 @pytest.fixture(scope="module")
@@ -24,6 +24,14 @@ def trained_run(tmp_path_factory):
     run_dir = tmp_path_factory.mktemp("runs") / "trained"
     run_train(*TINY, run_dir=run_dir)
     return run_dir
+
+
+@pytest.mark.parametrize(
+    "checkpoint",
+    ["seed3/checkpoints/best.pt", "seed3/checkpoints/candidates/episode_42.pt", "seed3/x.pt"],
+)
+def test_an_evaluation_is_named_after_the_run_of_its_checkpoint(checkpoint, tmp_path):
+    assert run_name_of(tmp_path / checkpoint) == "seed3"
 
 
 def run_eval(*overrides, out_dir):

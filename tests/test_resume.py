@@ -278,7 +278,7 @@ def test_a_second_ctrl_c_skips_the_batch_s_remaining_updates(
 
     def update_then_press_ctrl_c(self, batch):
         losses = real_update(self, batch)
-        if self.num_updates == 293:  # the third of the batch's ten updates
+        if self.num_updates == 293:  # the 13th of the batch's 20 updates (10 frames, 2 each)
             for _ in range(presses):
                 signal.raise_signal(signal.SIGINT)
         return losses

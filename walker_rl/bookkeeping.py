@@ -3,10 +3,11 @@
 ``train`` hands every finished episode to ``Bookkeeping.episode_ended``, which does these
 jobs in this order, one method each: the ``episodes.csv`` row and its live metrics, the
 schedule hook (trigger, schedules -> knobs), the agent's own end-of-episode step (TD3-FORK's
-adaptive weight), ``best.pt``'s choice (with ``schedule.walking_sigma_a`` or ``walking_lr``, also
-their caps once the actor walks), the first-300 record, the actor's Xavier re-initialisation while
-``random_init_episodes`` last (after ``best.pt``'s choice, so ``best.pt`` never holds a
-freshly drawn actor), ``last.pt``, ``summary.json`` and the progress bar. ``run_ended``
+adaptive weight), ``best.pt``'s choice (with ``schedule.walking_sigma_a``, ``walking_lr`` or
+``walking_updates_per_frame``, also their caps once the actor walks), the first-300 record,
+the actor's Xavier re-initialisation while ``random_init_episodes`` last (after ``best.pt``'s
+choice, so ``best.pt`` never holds a freshly drawn actor), ``last.pt``, ``summary.json`` and
+the progress bar. ``run_ended``
 makes the final save, however the loop ended.
 """
 
@@ -264,11 +265,11 @@ class Bookkeeping:
                 save_checkpoint(path, state)
 
     def cap_once_walking(self, n: int) -> None:
-        """With ``schedule.walking_sigma_a`` or ``schedule.walking_lr``: once a kept actor
-        returned ``walking_return`` or more in every episode of its round (its score is the
-        round's worst return), or, with ``schedule.walking_training_return``, a training episode
-        among the last 100 returned that much, the exploration noise and/or the learning rate
-        are capped from the next episode on."""
+        """With any of ``schedule.walking_ceilings()`` (``walking_sigma_a``, ``walking_lr``,
+        ``walking_updates_per_frame``): once a kept actor returned ``walking_return`` or more
+        in every episode of its round (its score is the round's worst return), or, with
+        ``schedule.walking_training_return``, a training episode among the last 100 returned
+        that much, each of those knobs is capped from the next episode on."""
         schedule = self.cfg.schedule
         ceilings = schedule.walking_ceilings()
         if not ceilings or self.summary.walking_episode is not None:

@@ -282,8 +282,8 @@ class ScheduleConfig:
     walking_lr: float | None = None
     # The same for the updates per env step (agent.updates_per_frame): after that round they
     # stay at or below walking_updates_per_frame, so each frame of the long walking episodes
-    # costs fewer updates. None: off (2 on python train.py: fewer updates to 300, but later
-    # 300s on four of six seeds and no less wall time; docs/results.md).
+    # costs fewer updates. None: off, as python train.py has it (tried at 2 there: fewer updates
+    # to 300, but later 300s on four of six seeds and no less wall time; docs/results.md).
     walking_updates_per_frame: float | None = None
     walking_return: float = 300.0  # the return of every episode that counts as walking
     # Also counts as walking, for every cap above: one training episode (with exploration noise)

@@ -43,6 +43,16 @@ def resolve_checkpoint(path: str | Path) -> Path:
     return path
 
 
+def run_name_of(checkpoint: Path) -> str:
+    """The name of the run a checkpoint belongs to: the folder above its ``checkpoints/``
+    (``RUN/checkpoints/best.pt``, ``RUN/checkpoints/candidates/episode_42.pt``), else the
+    folder it lies in."""
+    for folder in checkpoint.parents:
+        if folder.name == "checkpoints":
+            return folder.parent.resolve().name
+    return checkpoint.parent.resolve().name
+
+
 def hidden_matmul_dtype_of(state: dict[str, Any], device: str | torch.device) -> str:
     """The checkpoint's ``agent.hidden_matmul_dtype`` as it runs on ``device`` (``auto``
     resolved here, as training resolves it; checkpoints older than the key: float32)."""
@@ -249,7 +259,7 @@ def _log_to_wandb(summary: dict[str, Any], output_dir: Path, config: EvalConfig)
         mode=None,
         project="walker-rl",
         entity=None,
-        name=f"eval-{Path(summary['checkpoint']).parent.parent.name}",
+        name=f"eval-{run_name_of(Path(summary['checkpoint']))}",
         group="eval",
         tags=["eval", summary["terrain"]],
     )

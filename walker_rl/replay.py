@@ -1,4 +1,5 @@
-"""Replay storage and sampling: TorchRL's uniform sampler or the paper's fade-weighted one."""
+"""Replay storage and sampling: TorchRL's uniform sampler, the paper's fade-weighted one, and
+LAP priorities by TD error with or without the fade weights (``PrioritizedFadeSampler``)."""
 
 from __future__ import annotations
 
