@@ -6,13 +6,12 @@ are kept out of the output; ``RL_LOGGING_LEVEL=INFO python eval.py ...`` shows t
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from walker_rl.cli import eval_output_dir_error, run_entry_point
+from walker_rl.cli import eval_output_dir_error, fail, run_entry_point
 from walker_rl.config import ConfigError, EvalConfig
 from walker_rl.config_loading import load_config, register_defaults
 
@@ -31,8 +30,7 @@ def main(cfg: DictConfig) -> float:
 
         summary = evaluate(config, HydraConfig.get().runtime.output_dir)
     except (ConfigError, CheckpointError) as error:
-        print(f"error: {error}", file=sys.stderr)
-        sys.exit(2)
+        fail(str(error), 2)
     return summary["mean_return"]
 
 

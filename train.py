@@ -7,56 +7,16 @@ of the output; ``RL_LOGGING_LEVEL=INFO python train.py ...`` shows them.
 from __future__ import annotations
 
 import shutil
-import signal
-import sys
 from pathlib import Path
 
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from walker_rl.cli import INTERRUPTED_EXIT_CODE, output_dir_error, run_entry_point
+from walker_rl.cli import EXIT_CODES, SweepInterrupted, fail, output_dir_error, run_entry_point
 from walker_rl.config import ConfigError, TrainConfig
 from walker_rl.config_loading import load_train_config, register_defaults
 
 register_defaults()
-
-EXIT_CODES = {"interrupted": INTERRUPTED_EXIT_CODE, "failed": 1}
-
-
-class JobFailed(Exception):
-    """In a multirun, a failed job raises this (Hydra records it) so the other jobs still run."""
-
-
-class SweepInterrupted(BaseException):
-    """Ends a multirun after Ctrl-C: Hydra's launchers record a job's ``Exception`` and start
-    the next job, but let a ``BaseException`` through."""
-
-
-def fail(message: str, code: int) -> None:
-    """One line on stderr, then exit ``code``; in a multirun, fail this job only, or stop the
-    whole sweep when the job was interrupted."""
-    from hydra.core.hydra_config import HydraConfig
-    from hydra.types import RunMode
-
-    hydra_config = HydraConfig.get()
-    if hydra_config.mode == RunMode.MULTIRUN and code == EXIT_CODES["interrupted"]:
-        from walker_rl.sweep import mark_interrupted, write_sweep_summary
-
-        sweep_dir, job = hydra_config.sweep.dir, hydra_config.job.num
-        mark_interrupted(sweep_dir, job)
-        write_sweep_summary(sweep_dir)
-        print(
-            f"error: sweep interrupted in job {job}, later jobs not started "
-            f"({sweep_dir}/summary.md): {message}",
-            file=sys.stderr,
-        )
-        raise SweepInterrupted(message)
-    print(f"error: {message}", file=sys.stderr)
-    if hydra_config.mode == RunMode.MULTIRUN:
-        raise JobFailed(message)
-    # everything is saved; a late Ctrl-C must not print a traceback while Python exits
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    sys.exit(code)
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="config")

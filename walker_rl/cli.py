@@ -5,7 +5,8 @@ directory that Hydra's own files would write over. Each problem is one line nami
 the value and what is allowed.
 Also ``quiet_library_logs``, which keeps TorchRL's INFO lines out of a run's output, and
 ``run_entry_point``, which both entry points call: the checks, then ``main``, then a Ctrl-C
-ended in one line.
+ended in one line; and ``fail``, which ends a refused job in one line (and, in a multirun,
+fails that job only).
 """
 
 from __future__ import annotations
@@ -193,6 +194,46 @@ def exit_on_bad_command_line(
     if error:
         print(f"error: {error}", file=sys.stderr)
         sys.exit(2)
+
+
+# train.py's exit codes by the status a run ended with
+EXIT_CODES = {"interrupted": INTERRUPTED_EXIT_CODE, "failed": 1}
+
+
+class JobFailed(Exception):
+    """In a multirun, a failed job raises this (Hydra records it) so the other jobs still run."""
+
+
+class SweepInterrupted(BaseException):
+    """Ends a multirun after Ctrl-C: Hydra's launchers record a job's ``Exception`` and start
+    the next job, but let a ``BaseException`` through."""
+
+
+def fail(message: str, code: int) -> None:
+    """One line on stderr, then exit ``code``; in a multirun, fail this job only, or stop the
+    whole sweep when the job was interrupted. Both entry points end a refused job with it."""
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    hydra_config = HydraConfig.get()
+    if hydra_config.mode == RunMode.MULTIRUN and code == EXIT_CODES["interrupted"]:
+        from walker_rl.sweep import mark_interrupted, write_sweep_summary
+
+        sweep_dir, job = hydra_config.sweep.dir, hydra_config.job.num
+        mark_interrupted(sweep_dir, job)
+        write_sweep_summary(sweep_dir)
+        print(
+            f"error: sweep interrupted in job {job}, later jobs not started "
+            f"({sweep_dir}/summary.md): {message}",
+            file=sys.stderr,
+        )
+        raise SweepInterrupted(message)
+    print(f"error: {message}", file=sys.stderr)
+    if hydra_config.mode == RunMode.MULTIRUN:
+        raise JobFailed(message)
+    # everything is saved; a late Ctrl-C must not print a traceback while Python exits
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    sys.exit(code)
 
 
 def run_entry_point(
