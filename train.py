@@ -14,7 +14,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from walker_rl.cli import EXIT_CODES, SweepInterrupted, fail, output_dir_error, run_entry_point
 from walker_rl.config import ConfigError, TrainConfig
-from walker_rl.config_loading import load_train_config, register_defaults
+from walker_rl.config_loading import RESUME_RECORD_PREFIX, load_train_config, register_defaults
 
 register_defaults()
 
@@ -38,7 +38,7 @@ def main(cfg: DictConfig) -> float | None:
             refuse_existing_run(run_dir)
     except (ConfigError, CheckpointError) as error:
         record = Path(run_dir, hydra_config.output_subdir or ".")
-        if cfg.resume and record.name.startswith(".hydra-resume-"):
+        if cfg.resume and record.name.startswith(RESUME_RECORD_PREFIX):
             # the refused resume's own Hydra record, written a moment ago
             shutil.rmtree(record, ignore_errors=True)
         fail(str(error), 2)

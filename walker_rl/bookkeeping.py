@@ -7,8 +7,7 @@ adaptive weight), ``best.pt``'s choice (with ``schedule.walking_sigma_a``, ``wal
 ``walking_updates_per_frame``, also their caps once the actor walks), the first-300 record,
 the actor's Xavier re-initialisation while ``random_init_episodes`` last (after ``best.pt``'s
 choice, so ``best.pt`` never holds a freshly drawn actor), ``last.pt``, ``summary.json`` and
-the progress bar. ``run_ended``
-makes the final save, however the loop ended.
+the progress bar. ``run_ended`` makes the final save, however the loop ended.
 """
 
 from __future__ import annotations

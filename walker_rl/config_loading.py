@@ -142,6 +142,10 @@ def _first_of(*values: Any) -> Any:
     return next((v for v in values if is_set(v)), None)
 
 
+# the start of the folder name a resume gives Hydra's record of it, beside the run's .hydra
+RESUME_RECORD_PREFIX = ".hydra-resume-"
+
+
 def _output_subdir(resume: Any, stamp: str) -> str:
     """Where Hydra writes its own files: .hydra, or a new folder beside it when resuming."""
-    return ".hydra" if _first_of(resume) is None else f".hydra-resume-{stamp}"
+    return ".hydra" if _first_of(resume) is None else f"{RESUME_RECORD_PREFIX}{stamp}"
