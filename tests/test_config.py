@@ -3,6 +3,7 @@
 import copy
 import dataclasses
 import functools
+import importlib.util
 import itertools
 import subprocess
 import sys
@@ -431,7 +432,7 @@ TRAIN_OUT_OF_RANGE = {
     "schedule.sigma_a.before_trigger": ["-1"],
     "schedule.sigma_t.before_trigger": ["-1"],
     "schedule.min_reward.before_trigger": ["3"],
-    "schedule.batch_size.before_trigger": ["0", "100.5"],
+    "schedule.batch_size.before_trigger": ["0", "2000000", "100.5"],
     "schedule.updates_per_frame.before_trigger": ["0"],
     "schedule.walking_sigma_a": ["-0.1", "inf"],
     "schedule.walking_lr": ["0", "inf"],
@@ -569,6 +570,22 @@ def test_every_declared_key_rejects_bad_values_in_one_line(cls, out_of_range, fr
             assert named in message, (named, message)
             checked += 1
     assert checked > 2 * len(keys)
+
+
+def test_a_logger_whose_package_is_missing_is_refused_in_one_line(monkeypatch):
+    assert compose_train_config(["logger=tensorboard"]).logger.backend == "tensorboard"
+    real_find_spec = importlib.util.find_spec
+
+    def find_spec_without_tensorboard(name, *args):
+        return None if name == "tensorboard" else real_find_spec(name, *args)
+
+    monkeypatch.setattr(importlib.util, "find_spec", find_spec_without_tensorboard)
+    with pytest.raises(ConfigError) as refused:
+        compose_train_config(["logger=tensorboard"])
+    message = str(refused.value)
+    assert "\n" not in message
+    assert "logger=tensorboard" in message and "walker-rl[tensorboard]" in message
+    assert compose_train_config(["logger=csv"]).logger.backend == "csv"
 
 
 @pytest.mark.parametrize("cls,name,conf_dir", [(TrainConfig, "config", CONF_DIR)])

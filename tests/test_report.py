@@ -10,6 +10,7 @@ from conftest import ROOT
 from walker_rl.plot import _reached_target, find_runs
 from walker_rl.report import (
     bootstrap_interval,
+    frames_table,
     interquartile_mean,
     long_run_table,
     main,
@@ -111,12 +112,31 @@ def test_the_window_table_sets_runs_side_by_side_episode_for_episode(tmp_path):
     assert second == "| 6-10 | 80.0, 2, 10.0 | -100.0, 2, -100.0 (to 7) |"
 
 
+def test_the_frames_table_sets_runs_side_by_side_at_equal_frames(tmp_path):
+    columns = "episode,frames,return,clipped_return,avg100"
+    a = [columns] + [f"{e},{100 * e},{e},{10.0 * e},{e / 2}" for e in range(1, 9)]
+    b = [columns] + [f"{e},{300 * e},-90,{-20.0 * e},-90" for e in range(1, 4)]
+    for name, lines in (("a", a), ("b", b)):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "episodes.csv").write_text("\n".join(lines) + "\n")
+    (tmp_path / "a" / "summary.json").write_text(json.dumps({"trigger_episode": 4}))
+    table = frames_table([tmp_path / "a", tmp_path / "b"], every=250).splitlines()
+    # a plays 100 frames an episode and triggers at episode 4; b 300, no trigger, stops at 900
+    assert table[2:] == [
+        "| 250 | 2, 1.0, 20.0, - | - |",
+        "| 500 | 5, 2.5, 50.0, 4 | 1, -90.0, -20.0, - |",
+        "| 750 | 7, 3.5, 70.0, 4 | 2, -90.0, -20.0, - |",
+    ]
+    assert main(["--every-frames", "250", str(tmp_path / "a"), str(tmp_path / "b")]) == 0
+
+
+@pytest.mark.parametrize("flag", ["--every", "--every-frames"])
 @pytest.mark.parametrize("every", ["0", "-3"])
-def test_every_must_be_positive(every, capsys):
+def test_every_must_be_positive(flag, every, capsys):
     with pytest.raises(SystemExit) as stop:
-        main(["--every", every, str(CONTROL)])
+        main([flag, every, str(CONTROL)])
     assert stop.value.code == 2
-    assert f"--every {every}: must be an integer >= 1" in capsys.readouterr().err
+    assert f"{flag} {every}: must be an integer >= 1" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(

@@ -2,12 +2,14 @@
 
 Hydra composes ``conf/*.yaml`` into a plain mapping; ``walker_rl.config_loading`` converts it
 into these dataclasses, checking every type, and each dataclass checks its values. Builders
-downstream take typed arguments from them, never the whole config. Every field is documented
-where it is declared.
+downstream take typed arguments from them; only ``training.train`` and the ``Bookkeeping`` it
+hands every episode to hold the whole ``TrainConfig`` (every checkpoint records it). Every
+field is documented where it is declared.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -31,6 +33,8 @@ SCHEDULED_PARAMS = (
     "updates_per_frame",
 )
 LOGGERS = ("csv", "none", "wandb", "tensorboard")
+# (logger.backend, the module it needs, the pyproject extra that installs it)
+OPTIONAL_LOGGER_MODULES = (("tensorboard", "tensorboard", "tensorboard"),)
 WANDB_MODES = ("online", "offline", "disabled")
 COMPILE_BACKENDS = ("aot_eager", "inductor")
 MAX_SELECTION_EPISODES = 1000  # best.pt's scoring rounds each take this many env seeds
@@ -340,6 +344,13 @@ class LoggerConfig:
     def __post_init__(self) -> None:
         _one_of("logger.backend", self.backend, LOGGERS)
         _at_least("logger.update_every", self.update_every, 1)
+        for backend, module, extra in OPTIONAL_LOGGER_MODULES:
+            if self.backend == backend and importlib.util.find_spec(module) is None:
+                raise ConfigError(
+                    f"logger={backend}: the {module} package is not installed "
+                    f"(pip install 'walker-rl[{extra}]', or choose one of "
+                    f"{', '.join(b for b in LOGGERS if b != backend)})"
+                )
 
 
 @dataclass
@@ -454,12 +465,13 @@ class TrainConfig:
         _one_of("compile_backend", self.compile_backend, COMPILE_BACKENDS)
         _at_least("compile_batch_step", self.compile_batch_step, 1)
         _at_least("compile_min_frames", self.compile_min_frames, 0)
-        batch_end = self.schedule.batch_size.end
-        if batch_end is not None and batch_end > self.replay.capacity:
-            raise ConfigError(
-                f"schedule.batch_size.end={batch_end}: must not exceed "
-                f"replay.capacity={self.replay.capacity}"
-            )
+        for name in ("end", "before_trigger"):
+            batch_size = getattr(self.schedule.batch_size, name)
+            if batch_size is not None and batch_size > self.replay.capacity:
+                raise ConfigError(
+                    f"schedule.batch_size.{name}={batch_size}: must not exceed "
+                    f"replay.capacity={self.replay.capacity}"
+                )
         end_checks = {
             "lr": _positive,
             "tau": _in_unit_interval,
@@ -482,6 +494,17 @@ class TrainConfig:
                     f"walks) or schedule.walking_training_return; set schedule.walking_{name}=null "
                     "to turn it off"
                 )
+
+    def budget_spent(self, frames: int, episodes: int) -> bool:
+        """Whether a run at ``frames`` and ``episodes`` has used up total_frames or
+        total_episodes."""
+        return frames >= self.total_frames or (
+            self.total_episodes is not None and episodes >= self.total_episodes
+        )
+
+    def target_reached(self, avg10: float) -> bool:
+        """Whether a 10-episode average of ``avg10`` reaches ``target_avg10`` (never if None)."""
+        return self.target_avg10 is not None and avg10 >= self.target_avg10
 
 
 VIDEO_FORMATS = ("mp4", "gif")

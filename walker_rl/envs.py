@@ -7,7 +7,6 @@ from functools import partial
 from typing import Any
 
 import gymnasium as gym
-import numpy as np
 import torch
 from torchrl.envs import (
     Compose,
@@ -110,8 +109,3 @@ def reward_clip_of(env: TransformedEnv) -> MinRewardClip:
 def episode_seeder(env: TransformedEnv) -> SeedEachEpisode:
     """The ``SeedEachEpisode`` wrapper inside ``env``."""
     return env.base_env._env
-
-
-def render_frame(env: TransformedEnv) -> np.ndarray:
-    """The current RGB frame of an env made with ``render=True``."""
-    return env.base_env._env.render()

@@ -16,6 +16,7 @@ from walker_rl.checkpoint import CheckpointError, load_checkpoint
 from walker_rl.config import (
     EPISODE_TIME_LIMIT,
     EvalConfig,
+    WandbConfig,
     resolve_device,
     resolve_hidden_matmul_dtype,
 )
@@ -257,7 +258,7 @@ def _log_to_wandb(summary: dict[str, Any], output_dir: Path, config: EvalConfig)
         output_dir,
         {"eval": asdict(config)},
         mode=None,
-        project="walker-rl",
+        project=WandbConfig().project,
         entity=None,
         name=f"eval-{run_name_of(Path(summary['checkpoint']))}",
         group="eval",

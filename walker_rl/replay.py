@@ -14,7 +14,7 @@ from torchrl.data import LazyTensorStorage, RandomSampler, TensorDictReplayBuffe
 from torchrl.data.replay_buffers.samplers import Sampler
 from torchrl.data.replay_buffers.storages import Storage
 
-from walker_rl.config import SAMPLERS
+from walker_rl.config import PRIORITISED_SAMPLERS, SAMPLERS
 from walker_rl.envs import RAW_REWARD
 from walker_rl.transforms import MinRewardClip, NStepReturn, ReplayedRewardClip
 
@@ -334,7 +334,7 @@ def make_sampler(
         return RandomSampler()
     if sampler == "fade":
         return FadeSampler(fade)
-    if sampler in ("lap", "fade_lap"):
+    if sampler in PRIORITISED_SAMPLERS:
         return PrioritizedFadeSampler(
             capacity,
             fade=fade if sampler == "fade_lap" else None,

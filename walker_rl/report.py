@@ -8,7 +8,11 @@ that ``eval.py`` wrote into each run's ``eval/eval.json``. With ``--long``, one 
 what came after its first 10-episode average of 300: falls, 100-episode averages and the
 episode at which Gym's "solved" (a 100-episode average >= 300) first held. With
 ``--every N``, runs side by side episode for episode: one row per N episodes, with each
-run's mean return, falls and 10-episode average at the window's end.
+run's mean return, falls and 10-episode average at the window's end. With ``--every-frames
+N``, runs side by side at equal env steps (for runs whose episodes differ in length, as on
+hardcore): one row per N frames while every run has played them, with each run's episode,
+100-episode average and best clipped return so far, and the episode at which its schedules
+were triggered.
 """
 
 from __future__ import annotations
@@ -109,6 +113,11 @@ def bootstrap_interval(
     stats = [statistic(rng.choice(data, size=data.size)) for _ in range(resamples)]
     tail = (1 - confidence) / 2 * 100
     return float(np.percentile(stats, tail)), float(np.percentile(stats, 100 - tail))
+
+
+def _summary_of(run: Path) -> dict:
+    path = run / "summary.json"
+    return json.loads(path.read_text()) if path.is_file() else {}
 
 
 def _eval_of(run: Path) -> dict | None:
@@ -212,6 +221,31 @@ def window_table(runs: Sequence[Path], every: int = 100) -> str:
     return "\n".join(lines)
 
 
+def frames_table(runs: Sequence[Path], every: int = 20_000) -> str:
+    """Runs side by side at equal env steps, one row per ``every`` frames for as long as
+    every run has played them: each run's last episode ended by then, its 100-episode
+    average there, its best clipped return so far and the episode that triggered its
+    schedules (``summary.json``'s ``trigger_episode``; ``-`` if not yet)."""
+    logs = {run: read_episodes(run / "episodes.csv") for run in runs}
+    triggers = {run: _summary_of(run).get("trigger_episode") for run in runs}
+    most = min((rows[-1]["frames"] if rows else 0 for rows in logs.values()), default=0)
+    header = " | ".join(f"{run}: episode, avg100, best clipped return, trigger" for run in runs)
+    lines = [f"| frames | {header} |", "|---|" + "---|" * len(runs)]
+    for frames in range(every, int(most) + 1, every):
+        cells = []
+        for run, rows in logs.items():
+            played = [r for r in rows if r["frames"] <= frames]
+            if not played:
+                cells.append("-")
+                continue
+            trigger = triggers[run] if triggers[run] in (r["episode"] for r in played) else "-"
+            best = max(r["clipped_return"] for r in played)
+            last = played[-1]
+            cells.append(f"{int(last['episode'])}, {last['avg100']:.1f}, {best:.1f}, {trigger}")
+        lines.append(f"| {frames:,} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def _minutes(seconds: float | None) -> str:
     return "-" if seconds is None else f"{seconds / 60:.1f} min"
 
@@ -240,6 +274,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         metavar="N",
         help="runs side by side, one row per N episodes: mean return, falls, avg10",
     )
+    table.add_argument(
+        "--every-frames",
+        type=int,
+        metavar="N",
+        help="runs side by side, one row per N frames: episode, avg100, best clipped "
+        "return, trigger",
+    )
     parser.add_argument(
         "--label",
         action="append",
@@ -252,8 +293,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="with --compare: episodes counted for a run that did not reach 300 (default 200)",
     )
     args = parser.parse_args(argv)
-    if args.every is not None and args.every < 1:
-        parser.error(f"--every {args.every}: must be an integer >= 1")
+    for flag, value in (("--every", args.every), ("--every-frames", args.every_frames)):
+        if value is not None and value < 1:
+            parser.error(f"{flag} {value}: must be an integer >= 1")
     if args.label and (not args.compare or len(args.label) != len(args.paths)):
         parser.error(f"--label needs --compare and one label per path ({len(args.paths)})")
     try:
@@ -264,7 +306,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 variants.setdefault(label, []).extend(summarised(find_runs([path])))
         else:
             runs = find_runs(args.paths)
-            if not args.long and args.every is None:
+            if not args.long and args.every is None and args.every_frames is None:
                 runs = summarised(runs)
     except FileNotFoundError as error:
         print(f"error: {error}", file=sys.stderr)
@@ -275,6 +317,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(long_run_table(runs))
     elif args.every is not None:
         print(window_table(runs, args.every))
+    elif args.every_frames is not None:
+        print(frames_table(runs, args.every_frames))
     else:
         print(markdown_table(run_rows(runs)))
     return 0

@@ -131,16 +131,14 @@ def resume_run(run_dir: str | Path, overrides: Sequence[str]) -> tuple[TrainConf
             "scoring decides what is learned"
         )
     frames, episodes = state["progress"]["frames"], state["summary"]["episodes"]
-    if frames >= config.total_frames or (
-        config.total_episodes is not None and episodes >= config.total_episodes
-    ):
+    if config.budget_spent(frames, episodes):
         raise ConfigError(
             f"resume={run_dir}: the run already has {frames} frames and {episodes} episodes; "
             "give a larger total_frames or total_episodes to extend it"
         )
     tracker = EpisodeTracker()
     tracker.extend(state["progress"]["recent_returns"])
-    if config.target_avg10 is not None and tracker.avg10 >= config.target_avg10:
+    if config.target_reached(tracker.avg10):
         raise ConfigError(
             f"resume={run_dir}: the run's 10-episode average {tracker.avg10:.1f} has reached "
             f"target_avg10={config.target_avg10:g}; give target_avg10=null or a higher value "

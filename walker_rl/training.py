@@ -16,6 +16,8 @@ from pathlib import Path
 
 import torch
 from torchrl.collectors import Collector
+from torchrl.data import TensorDictReplayBuffer
+from torchrl.envs import TransformedEnv
 
 from walker_rl.agent import TD3Agent, make_agent
 from walker_rl.bookkeeping import Bookkeeping, finished_episodes
@@ -23,7 +25,7 @@ from walker_rl.buffer_dump import load_buffer
 from walker_rl.compiling import compile_or_fall_back
 from walker_rl.config import EPISODE_TIME_LIMIT, TrainConfig, resolve_device
 from walker_rl.envs import RAW_REWARD, episode_seeder, make_env, reward_clip_of
-from walker_rl.knobs import make_knobs, read_knobs
+from walker_rl.knobs import Knob, make_knobs, read_knobs
 from walker_rl.replay import is_prioritized, make_replay_buffer, n_step_return_of
 from walker_rl.rng import seed_everything, set_rng_state
 from walker_rl.run_log import EpisodeTracker, Summary, truncate_csv
@@ -91,16 +93,14 @@ def _compiles(cfg: TrainConfig, frames: int, episodes: int) -> bool:
     return compile_or_fall_back(True, cfg.compile_backend)
 
 
-def _should_stop(cfg: TrainConfig, frames: int, episodes: int, tracker: EpisodeTracker) -> bool:
-    if frames >= cfg.total_frames:
-        return True
-    if cfg.total_episodes is not None and episodes >= cfg.total_episodes:
-        return True
-    return cfg.target_avg10 is not None and tracker.avg10 >= cfg.target_avg10
-
-
 def _restore(
-    resume: dict, run_dir: Path, env, agent: TD3Agent, schedule: ScheduleHook, knobs, buffer
+    resume: dict,
+    run_dir: Path,
+    env: TransformedEnv,
+    agent: TD3Agent,
+    schedule: ScheduleHook,
+    knobs: dict[str, Knob],
+    buffer: TensorDictReplayBuffer,
 ) -> tuple[Summary, EpisodeTracker, int, float]:
     """Puts a run back where its checkpoint left it; returns its summary, tracker, frames and
     update credit. Log rows written after the checkpoint are dropped (they are written again)."""
@@ -229,7 +229,7 @@ def train(
                 if stop.signal is not None:
                     summary.status = "interrupted"
                     break
-                if _should_stop(cfg, frames, summary.episodes, tracker):
+                if cfg.budget_spent(frames, summary.episodes) or cfg.target_reached(tracker.avg10):
                     summary.status = "finished"
                     break
         finally:

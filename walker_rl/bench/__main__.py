@@ -32,6 +32,7 @@ from walker_rl.bench.measure import BenchSettings
 from walker_rl.config import (
     COMPILE_BACKENDS,
     DEFAULT_COMPILE_BACKEND,
+    PRIORITISED_SAMPLERS,
     ConfigError,
     check_device,
     resolve_device,
@@ -240,12 +241,12 @@ def _ratios(f: dict[str, float | None]) -> dict[str, float | None | str]:
     }
     # replay sampling: each sampler's time against the uniform sampler's (lower is better);
     # for the prioritised ones also sample + update_priority against the uniform sample alone
-    for sampler in ("fade", *samplers.PRIORITISED):
+    for sampler in ("fade", *PRIORITISED_SAMPLERS):
         for what in ("sample", "index"):
             ratios[f"{sampler}_vs_uniform_{what}_time"] = _ratio(
                 f, f"sampler_{sampler}_{what}_us", f"sampler_uniform_{what}_us"
             )
-    for sampler in samplers.PRIORITISED:
+    for sampler in PRIORITISED_SAMPLERS:
         ratios[f"{sampler}_sample_update_vs_uniform_sample_time"] = _ratio(
             f, f"sampler_{sampler}_sample_update_us", "sampler_uniform_sample_us"
         )

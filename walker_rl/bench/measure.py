@@ -54,7 +54,7 @@ class BenchSettings:
     # (ours, plain PyTorch's, SB3's); the env always steps on the CPU, the samplers' figures
     # stay there too
     device: str = "cpu"
-    # LayerNorm in our agent's critics, as python train.py has them (the plain-PyTorch
+    # true: LayerNorm in our agent's critics, as python train.py has them (the plain-PyTorch
     # reference and SB3 have none)
     critic_layer_norm: bool = False
     # our agent's products between hidden layers (agent.hidden_matmul_dtype); the plain-PyTorch
@@ -62,7 +62,8 @@ class BenchSettings:
     hidden_matmul_dtype: str = "float32"
 
     def agent_config(self, kind: str = "td3") -> AgentConfig:
-        """The hyperparameters every implementation runs with: train.py's, at these sizes
+        """The hyperparameters every implementation runs with: ``AgentConfig``'s defaults (the
+        paper's initial TD3) at these sizes, with this run's LayerNorm and product dtype
         (``kind="fork"``: TD3-FORK with its default model networks)."""
         return AgentConfig(
             kind=kind,

@@ -13,6 +13,7 @@ import torch
 from torchrl.data import TensorDictReplayBuffer
 
 from walker_rl.bench.measure import BenchSettings, random_transitions, round_orders
+from walker_rl.config import PRIORITISED_SAMPLERS, SAMPLERS
 from walker_rl.replay import (
     DirectGatherStorage,
     PrioritizedFadeSampler,
@@ -20,8 +21,6 @@ from walker_rl.replay import (
 )
 from walker_rl.run_log import resident_memory_mb
 
-SAMPLERS_AT_SCALE = ("uniform", "fade", "lap", "fade_lap")  # walker_rl.replay.make_sampler's
-PRIORITISED = ("lap", "fade_lap")
 TD_SCALE = 2.0  # of the benchmark's TD errors (td_errors)
 
 
@@ -43,7 +42,7 @@ def acceptance_rate(sampler: PrioritizedFadeSampler, n: int) -> float:
     slots = sampler._storage_index(ranks, n, sampler.priority.numel())
     weights, top = sampler.priority[slots].double(), sampler._bound
     if sampler.fade is not None:
-        weights = weights * torch.tanh(sampler.fade * (ranks.double() / n) ** 2)
+        weights = weights * sampler.fade_weight(ranks.double(), n)
         top *= math.tanh(sampler.fade)
     return float(weights.mean() / top)
 
@@ -79,11 +78,11 @@ def sampler_at_scale(s: BenchSettings) -> dict[str, float]:
     rss_after = resident_memory_mb()  # the storage's memory, before any priority table
     raw_mb = sum(t.nbytes for t in storage._storage.values(True, True)) / 1e6
     buffers = {"uniform": uniform}
-    for name in SAMPLERS_AT_SCALE[1:]:
+    for name in SAMPLERS[1:]:
         sampler = make_sampler(name, 7.0, n)
         sampler.extend(torch.arange(n))  # the writes it missed, through its own hook
         buffers[name] = TensorDictReplayBuffer(storage=storage, sampler=sampler)
-    for name in PRIORITISED:
+    for name in PRIORITISED_SAMPLERS:
         buffers[name].update_priority(torch.arange(n), td_errors(n, generator))
 
     b = s.batch_size
@@ -92,7 +91,7 @@ def sampler_at_scale(s: BenchSettings) -> dict[str, float]:
     for name, buffer in buffers.items():
         calls[f"{name}_sample"] = partial(buffer.sample, b)
         calls[f"{name}_index"] = partial(buffer.sampler.sample, storage, b)
-        if name in PRIORITISED:
+        if name in PRIORITISED_SAMPLERS:
             calls[f"{name}_sample_update"] = _sample_and_update(buffer, b, errors)
     times: dict[str, list[float]] = {name: [] for name in calls}
     for name in calls:  # warm-up
@@ -108,7 +107,7 @@ def sampler_at_scale(s: BenchSettings) -> dict[str, float]:
     result: dict[str, float] = {"items": n}
     for name, values in times.items():
         result[f"{name}_us"] = statistics.median(values)
-    for name in PRIORITISED:
+    for name in PRIORITISED_SAMPLERS:
         result[f"{name}_acceptance"] = acceptance_rate(buffers[name].sampler, n)
     result["buffer_raw_mb"] = raw_mb
     result["buffer_rss_mb"] = rss_after - rss_before
