@@ -33,8 +33,6 @@ SCHEDULED_PARAMS = (
     "updates_per_frame",
 )
 LOGGERS = ("csv", "none", "wandb", "tensorboard")
-# (logger.backend, the module it needs, the pyproject extra that installs it)
-OPTIONAL_LOGGER_MODULES = (("tensorboard", "tensorboard", "tensorboard"),)
 WANDB_MODES = ("online", "offline", "disabled")
 COMPILE_BACKENDS = ("aot_eager", "inductor")
 MAX_SELECTION_EPISODES = 1000  # best.pt's scoring rounds each take this many env seeds
@@ -344,13 +342,12 @@ class LoggerConfig:
     def __post_init__(self) -> None:
         _one_of("logger.backend", self.backend, LOGGERS)
         _at_least("logger.update_every", self.update_every, 1)
-        for backend, module, extra in OPTIONAL_LOGGER_MODULES:
-            if self.backend == backend and importlib.util.find_spec(module) is None:
-                raise ConfigError(
-                    f"logger={backend}: the {module} package is not installed "
-                    f"(pip install 'walker-rl[{extra}]', or choose one of "
-                    f"{', '.join(b for b in LOGGERS if b != backend)})"
-                )
+        # tensorboard is an optional extra of the package; the other backends always install
+        if self.backend == "tensorboard" and importlib.util.find_spec("tensorboard") is None:
+            raise ConfigError(
+                "logger=tensorboard: the tensorboard package is not installed (pip install "
+                "'walker-rl[tensorboard]', or choose one of csv, none, wandb)"
+            )
 
 
 @dataclass

@@ -31,8 +31,7 @@ from walker_rl.run_log import SOLVED_RETURN, SOLVED_WINDOW, read_episodes
 def run_rows(runs: Sequence[Path]) -> list[dict]:
     rows = []
     for run in runs:
-        summary = json.loads((run / "summary.json").read_text())
-        rows.append({"run": str(run), **summary})
+        rows.append({"run": str(run), **_summary_of(run)})
     return rows
 
 
@@ -238,9 +237,10 @@ def frames_table(runs: Sequence[Path], every: int = 20_000) -> str:
             if not played:
                 cells.append("-")
                 continue
-            trigger = triggers[run] if triggers[run] in (r["episode"] for r in played) else "-"
-            best = max(r["clipped_return"] for r in played)
             last = played[-1]
+            triggered = triggers[run] is not None and triggers[run] <= last["episode"]
+            trigger = triggers[run] if triggered else "-"
+            best = max(r["clipped_return"] for r in played)
             cells.append(f"{int(last['episode'])}, {last['avg100']:.1f}, {best:.1f}, {trigger}")
         lines.append(f"| {frames:,} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
