@@ -33,8 +33,9 @@ import gymnasium as gym
 import torch
 
 from walker_rl.bench import SMOKE_TEST
-from walker_rl.bench.measure import BenchSettings, bench_agent, bench_collector, round_orders
+from walker_rl.bench.measure import BenchSettings, bench_agent, round_orders
 from walker_rl.envs import ENV_ID, SeedEachEpisode, make_env
+from walker_rl.training import make_collector
 
 FRAMES_PER_BATCH = 10  # train.py's default
 Run = Callable[[], None]  # steps through the frames of one round
@@ -97,7 +98,7 @@ def policy_calls(frames: int, what: Literal["network", "actor", "policy"]) -> Ru
 def collector_batches(frames: int) -> Run:
     """``frames`` frames of the pipeline's ``Collector``, in batches of ``FRAMES_PER_BATCH``."""
     env = make_env("normal", seed=0)
-    collector = bench_collector(env, bench_agent(BenchSettings(), env), FRAMES_PER_BATCH, -1)
+    collector = make_collector(env, bench_agent(BenchSettings(), env), FRAMES_PER_BATCH)
     batches = iter(collector)
 
     def run() -> None:

@@ -72,6 +72,12 @@ def wandb_config(run_dir: Path) -> dict:
     return config
 
 
+def wandb_run_record(run_dir: Path):
+    """The run record of an offline run: its name, group and tags."""
+    (path,) = run_dir.glob("wandb/offline-run-*/run-*.wandb")
+    return next(r.run for r in wandb_records(path) if r.WhichOneof("record_type") == "run")
+
+
 def test_offline_wandb_run_holds_episodes_schedules_and_losses(tmp_path):
     env = {k: v for k, v in os.environ.items() if not k.startswith("WANDB_")}
     result = run_train(
@@ -109,6 +115,9 @@ def test_offline_wandb_run_holds_episodes_schedules_and_losses(tmp_path):
     config = wandb_config(tmp_path)
     assert config["env"]["terrain"] == "normal" and config["seed"] == 0
     assert config["schedule"]["name"] == "linear"
+    run = wandb_run_record(tmp_path)
+    assert run.display_name == f"normal-s0-{tmp_path.name}" and run.run_group == "normal"
+    assert list(run.tags) == ["normal", "uniform", "linear"]  # terrain, sampler, schedule
 
 
 def test_wandb_failure_only_warns(tmp_path):

@@ -13,13 +13,12 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torchrl.data import TensorSpec
-from torchrl.modules import AdditiveGaussianModule
 from torchrl.objectives import ValueEstimators
 
 from walker_rl.actor_average import ActorAverage, average_fraction
 from walker_rl.compiling import compile_loss
 from walker_rl.config import DEFAULT_COMPILE_BACKEND, AgentConfig, resolve_hidden_matmul_dtype
-from walker_rl.exploration import ColoredNoiseModule
+from walker_rl.exploration import make_exploration_noise
 from walker_rl.fork import (
     ForkTD3Loss,
     adaptive_fork_weight,
@@ -114,7 +113,13 @@ class TD3Agent:
             self.loss.policy_noise = torch.tensor(config.sigma_t, device=self.device)
         self.loss.make_value_estimator(ValueEstimators.TD0, gamma=config.gamma)
         self.target_updater = make_soft_update(self.loss, config.tau)
-        self.exploration = make_exploration_noise(action_spec, config, self.device)
+        self.exploration = make_exploration_noise(
+            config.exploration_noise,
+            action_spec,
+            config.sigma_a,
+            config.noise_exponent,
+            self.device,
+        )
         # the policy the collector runs: the actor, or a moving average of its weights
         self.acting_average = ActorAverage(self.actor) if config.acting_average_frames else None
         acting = self.actor if self.acting_average is None else self.acting_average.module
@@ -339,22 +344,6 @@ class ForkAgent(TD3Agent):
 
 
 AGENTS: dict[str, type[TD3Agent]] = {"td3": TD3Agent, "fork": ForkAgent}
-
-
-def make_exploration_noise(
-    action_spec: TensorSpec, config: AgentConfig, device: torch.device
-) -> AdditiveGaussianModule | ColoredNoiseModule:
-    """The noise ``config.exploration_noise`` names, of std ``config.sigma_a`` (a 0-dim
-    ``sigma``)."""
-    if config.exploration_noise == "colored":
-        return ColoredNoiseModule(action_spec, config.sigma_a, config.noise_exponent).to(device)
-    return AdditiveGaussianModule(
-        spec=action_spec,
-        sigma_init=config.sigma_a,
-        sigma_end=config.sigma_a,
-        annealing_num_steps=1,
-        device=device,
-    )
 
 
 def make_agent(

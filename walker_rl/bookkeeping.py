@@ -29,7 +29,7 @@ from walker_rl.config import TrainConfig
 from walker_rl.envs import CLIPPED_RETURN, FALL_REWARD, RAW_RETURN, RAW_REWARD
 from walker_rl.evaluation import actor_from_checkpoint
 from walker_rl.knobs import read_knobs
-from walker_rl.loggers import make_logger
+from walker_rl.loggers import RunLabels, make_logger
 from walker_rl.replay import n_step_return_of
 from walker_rl.rng import rng_state, training_rng_kept
 from walker_rl.run_log import (
@@ -125,8 +125,11 @@ class Bookkeeping:
         if resume is not None:
             self.resume_selector(resume)
         self.config_dict = asdict(cfg)
+        labels = RunLabels(
+            cfg.env.terrain, cfg.experiment, cfg.seed, cfg.replay.sampler, cfg.schedule.name
+        )
         self.metrics = make_logger(
-            cfg.logger.backend, run_dir, cfg.wandb, self.config_dict, agent.METRICS
+            cfg.logger.backend, run_dir, agent.METRICS, cfg.wandb, labels, self.config_dict
         )
         self.start = time.perf_counter() - summary.wall_time
         self.progress = tqdm(

@@ -1,4 +1,5 @@
-"""Temporally correlated exploration noise: colored (pink by default) noise per episode."""
+"""Exploration noise: TD3's Gaussian noise per step, or colored (pink by default) noise per
+episode."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.data import TensorSpec
 from torchrl.envs.utils import ExplorationType, exploration_type
+from torchrl.modules import AdditiveGaussianModule
 
 # one sequence per episode, longer than any: BipedalWalker-v3 stops at 1600 steps on both
 # terrains (2000, hardcore's old limit, is kept so that colored-noise runs replay)
@@ -115,3 +117,25 @@ class ColoredNoiseModule(TensorDictModuleBase):
         noise = self.noise_at(step)  # on sigma's device, which .to(device) moves
         tensordict.set(self.action_key, self.spec.project(action + self.sigma * noise))
         return tensordict
+
+
+def make_exploration_noise(
+    kind: str,
+    action_spec: TensorSpec,
+    sigma: float,
+    exponent: float,
+    device: torch.device,
+) -> AdditiveGaussianModule | ColoredNoiseModule:
+    """The noise ``kind`` names (``agent.exploration_noise``): ``gaussian``, TorchRL's
+    ``AdditiveGaussianModule`` drawn afresh every step, or ``colored``, a
+    ``ColoredNoiseModule`` of spectrum exponent ``exponent``; either of std ``sigma``, kept as
+    a 0-dim ``sigma`` buffer that schedules change in place."""
+    if kind == "colored":
+        return ColoredNoiseModule(action_spec, sigma, exponent).to(device)
+    return AdditiveGaussianModule(
+        spec=action_spec,
+        sigma_init=sigma,
+        sigma_end=sigma,
+        annealing_num_steps=1,
+        device=device,
+    )

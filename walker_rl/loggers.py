@@ -13,6 +13,7 @@ import os
 import sys
 import warnings
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -204,35 +205,53 @@ def _logged_in() -> bool:
     return netrc.is_file() and "api.wandb.ai" in netrc.read_text(errors="ignore")
 
 
+@dataclass(frozen=True)
+class RunLabels:
+    """What names, groups and tags a training run on W&B: ``{experiment or terrain}-s{seed}-
+    {run dir}``, grouped by experiment (or terrain), tagged with terrain, sampler and
+    schedule."""
+
+    terrain: str
+    experiment: str | None
+    seed: int
+    sampler: str
+    schedule: str
+
+    def name(self, run_dir: Path) -> str:
+        return f"{self.experiment or self.terrain}-s{self.seed}-{run_dir.name}"
+
+    def group(self, wandb: WandbConfig) -> str:
+        return wandb.group or self.experiment or self.terrain
+
+    def tags(self, wandb: WandbConfig) -> list[str]:
+        return [self.terrain, self.sampler, self.schedule, *wandb.tags]
+
+
 def make_logger(
     backend: str,
     run_dir: Path,
-    wandb: WandbConfig,
-    run_config: dict[str, Any],
     metrics: Sequence[str],
+    wandb: WandbConfig,
+    labels: RunLabels,
+    run_config: dict[str, Any],
 ) -> MetricLogger:
-    """The live-metrics backend of a run; ``run_config`` is its resolved config as a dict,
-    ``metrics`` the names of the agent's update metrics (``updates.csv``'s columns)."""
+    """The live-metrics backend of a run. ``metrics`` are the names of the agent's update
+    metrics (``updates.csv``'s columns); W&B names the run by ``labels`` and records
+    ``run_config``, the resolved config as a dict, as the run's config."""
     if backend == "csv":
         return CsvLogger(run_dir / "updates.csv", metrics)
     if backend == "none":
         return NullLogger()
     if backend == "wandb":
-        terrain, experiment = run_config["env"]["terrain"], run_config["experiment"]
         return WandbLogger(
             run_dir,
             run_config,
             mode=wandb.mode,
             project=wandb.project,
             entity=wandb.entity,
-            name=f"{experiment or terrain}-s{run_config['seed']}-{run_dir.name}",
-            group=wandb.group or experiment or terrain,
-            tags=[
-                terrain,
-                run_config["replay"]["sampler"],
-                run_config["schedule"]["name"],
-                *wandb.tags,
-            ],
+            name=labels.name(run_dir),
+            group=labels.group(wandb),
+            tags=labels.tags(wandb),
         )
     if backend == "tensorboard":
         return TensorboardLogger(run_dir / "tb")

@@ -17,7 +17,7 @@ from pathlib import Path
 import torch
 from torchrl.collectors import Collector
 from torchrl.data import TensorDictReplayBuffer
-from torchrl.envs import TransformedEnv
+from torchrl.envs import EnvBase, TransformedEnv
 
 from walker_rl.agent import TD3Agent, make_agent
 from walker_rl.bookkeeping import Bookkeeping, finished_episodes
@@ -54,6 +54,25 @@ def check_finite(losses: dict[str, torch.Tensor], episode: int, frame: int) -> N
                 f"non-finite {name}={float(value):g} at episode {episode}, frame {frame}; "
                 "checkpoints keep the last finite weights (try a smaller agent.lr)"
             )
+
+
+def make_collector(
+    env: EnvBase, agent: TD3Agent, frames_per_batch: int, total_frames: int = -1
+) -> Collector:
+    """TorchRL's single-process ``Collector`` stepping ``env`` (on the CPU) with ``agent``'s
+    noisy actor, its batches on the agent's device; ``total_frames=-1`` never ends by itself.
+    One process on purpose: the schedules' sigma_a and the Xavier re-initialisation reach the
+    collecting policy by sharing its objects (docs/benchmarks.md has why not asynchronous)."""
+    return Collector(
+        env,
+        agent.exploration_policy,
+        frames_per_batch=frames_per_batch,
+        total_frames=total_frames,
+        env_device="cpu",
+        policy_device=agent.device,
+        storing_device=agent.device,
+        auto_register_policy_transforms=False,  # the actor needs no env transform
+    )
 
 
 def planned_frames(cfg: TrainConfig, frames: int = 0, episodes: int = 0) -> int:
@@ -186,16 +205,7 @@ def train(
         )
 
     _record_dtype(summary, agent.hidden_matmul_dtype)
-    collector = Collector(
-        env,
-        agent.exploration_policy,
-        frames_per_batch=cfg.frames_per_batch,
-        total_frames=-1,
-        env_device="cpu",
-        policy_device=device,
-        storing_device=device,
-        auto_register_policy_transforms=False,  # the actor needs no env transform
-    )
+    collector = make_collector(env, agent, cfg.frames_per_batch)
     if resume is not None:
         set_rng_state(resume["rng"])
     bookkeeping = Bookkeeping(

@@ -55,7 +55,7 @@ SECTIONS = ("env", "updates", "end_to_end", "short_run", "arithmetic", "samplers
 
 
 def run_all(
-    s: BenchSettings,
+    settings: BenchSettings,
     log: Callable[[str], None] = print,
     sections: tuple[str, ...] = SECTIONS,
     loops: tuple[str, ...] | None = None,
@@ -70,26 +70,26 @@ def run_all(
 
     if "env" in sections:
         log("env and collection")
-        record("env_steps_per_s", measure.env_steps_per_second(s))
-        record("collector_fps_batch1", measure.collector_frames_per_second(s, 1))
-        record("collector_fps_batch10", measure.collector_frames_per_second(s, 10))
+        record("env_steps_per_s", measure.env_steps_per_second(settings))
+        record("collector_fps_batch1", measure.collector_frames_per_second(settings, 1))
+        record("collector_fps_batch10", measure.collector_frames_per_second(settings, 10))
     if "updates" in sections:
-        _updates(s, record, log)
+        _updates(settings, record, log)
     if "end_to_end" in sections:
-        _end_to_end(s, record, log, loops or END_TO_END_LOOPS)
+        _end_to_end(settings, record, log, loops or END_TO_END_LOOPS)
     if "short_run" in sections:
-        log(f"a whole python train.py process of {s.e2e_frames:,} frames (seconds, in turn)")
-        for kind, seconds in end_to_end.short_runs(s).items():
+        log(f"a whole python train.py process of {settings.e2e_frames:,} frames (seconds, in turn)")
+        for kind, seconds in end_to_end.short_runs(settings).items():
             record(f"short_run_seconds_{kind}", seconds)
     if "arithmetic" in sections:
         log("arithmetic")
-        record("flops_per_update_b100", measure.flops_per_update(s, 100))
-        record("matmul_gflops_1024", measure.matmul_gflops(s, 1024))
+        record("flops_per_update_b100", measure.flops_per_update(settings, 100))
+        record("matmul_gflops_1024", measure.matmul_gflops(settings, 1024))
         for dtype in ("float32", "bfloat16"):  # agent.hidden_matmul_dtype's two products
-            record(f"hidden_product_us_{dtype}", measure.hidden_product_us(s, dtype))
+            record(f"hidden_product_us_{dtype}", measure.hidden_product_us(settings, dtype))
     if "samplers" in sections:
-        log(f"replay sampling at {s.sampler_items:,} items (batch {s.batch_size})")
-        for name, value in samplers.sampler_at_scale(s).items():
+        log(f"replay sampling at {settings.sampler_items:,} items (batch {settings.batch_size})")
+        for name, value in samplers.sampler_at_scale(settings).items():
             record(f"sampler_{name}", value)
 
     ratios = {name: value for name, value in _ratios(figures).items() if value is not NOT_RUN}
@@ -99,30 +99,30 @@ def run_all(
     return {"figures": figures, "ratios": ratios}
 
 
-def _updates(s: BenchSettings, record, log) -> None:
+def _updates(settings: BenchSettings, record, log) -> None:
     log("updates (sample + TD3 update)")
     for batch_size in (100, 512):
         for sampler in ("uniform", "fade"):
-            value = measure.update_steps_per_second(s, batch_size, sampler)
+            value = measure.update_steps_per_second(settings, batch_size, sampler)
             record(f"update_per_s_b{batch_size}_{sampler}", value)
         record(
             f"plain_update_per_s_b{batch_size}",
-            measure.plain_update_steps_per_second(s, batch_size),
+            measure.plain_update_steps_per_second(settings, batch_size),
         )
     # TD3-FORK (agent=fork) against TD3's update_per_s_b100_uniform above
     record(
         "fork_update_per_s_b100_uniform",
-        measure.update_steps_per_second(s, 100, "uniform", kind="fork"),
+        measure.update_steps_per_second(settings, 100, "uniform", kind="fork"),
     )
     for backend in COMPILE_BACKENDS:
         record(
             f"update_per_s_b100_uniform_compiled_{backend}",
-            measure.update_steps_per_second(s, 100, "uniform", compile_backend=backend),
+            measure.update_steps_per_second(settings, 100, "uniform", compile_backend=backend),
         )
     record(  # agent.hidden_matmul_dtype=bfloat16: the 400 -> 300 products in bfloat16
         f"update_per_s_b100_uniform_compiled_{DEFAULT_COMPILE_BACKEND}_bfloat16",
         measure.update_steps_per_second(
-            replace(s, hidden_matmul_dtype="bfloat16"),
+            replace(settings, hidden_matmul_dtype="bfloat16"),
             100,
             "uniform",
             compile_backend=DEFAULT_COMPILE_BACKEND,
@@ -130,44 +130,48 @@ def _updates(s: BenchSettings, record, log) -> None:
     )
     record(  # the top of the paper's batch-size schedules
         f"update_per_s_b512_uniform_compiled_{DEFAULT_COMPILE_BACKEND}",
-        measure.update_steps_per_second(s, 512, "uniform", compile_backend=DEFAULT_COMPILE_BACKEND),
+        measure.update_steps_per_second(
+            settings, 512, "uniform", compile_backend=DEFAULT_COMPILE_BACKEND
+        ),
     )
 
 
-def end_to_end_loops(s: BenchSettings) -> dict[str, Callable[[], float | None]]:
+def end_to_end_loops(settings: BenchSettings) -> dict[str, Callable[[], float | None]]:
     """The end-to-end section's loops by figure name, each a call that returns frames/s."""
     return {
-        "train_loop_fps": lambda: end_to_end.train_loop_frames_per_second(s),
-        "sb3_fps": lambda: end_to_end.sb3_frames_per_second(s),
+        "train_loop_fps": lambda: end_to_end.train_loop_frames_per_second(settings),
+        "sb3_fps": lambda: end_to_end.sb3_frames_per_second(settings),
         "train_loop_fps_batch10": lambda: end_to_end.train_loop_frames_per_second(
-            s, frames_per_batch=10
+            settings, frames_per_batch=10
         ),
         "train_loop_fps_compiled": lambda: end_to_end.train_loop_frames_per_second(
-            s, frames_per_batch=10, compile_backend=DEFAULT_COMPILE_BACKEND
+            settings, frames_per_batch=10, compile_backend=DEFAULT_COMPILE_BACKEND
         ),
         # python train.py's recipe, and SB3 taking as many updates per frame
-        "default_loop_fps": lambda: end_to_end.default_loop_frames_per_second(s),
+        "default_loop_fps": lambda: end_to_end.default_loop_frames_per_second(settings),
         "sb3_fps_default_updates_per_frame": lambda: end_to_end.sb3_frames_per_second(
-            s, end_to_end.default_updates_per_frame()
+            settings, end_to_end.default_updates_per_frame()
         ),
         # the same with every product in float32 (the default's auto picks bfloat16 on a CPU
         # with bfloat16 instructions)
         "default_loop_fps_float32": lambda: end_to_end.default_loop_frames_per_second(
-            s, hidden_matmul_dtype="float32"
+            settings, hidden_matmul_dtype="float32"
         ),
         # python train.py agent=fork: what TD3-FORK costs per frame on the same recipe
-        "default_fork_loop_fps": lambda: end_to_end.default_loop_frames_per_second(s, "fork"),
+        "default_fork_loop_fps": lambda: end_to_end.default_loop_frames_per_second(
+            settings, "fork"
+        ),
     }
 
 
 END_TO_END_LOOPS = tuple(end_to_end_loops(BenchSettings()))
 
 
-def _end_to_end(s: BenchSettings, record, log, only: tuple[str, ...]) -> None:
+def _end_to_end(settings: BenchSettings, record, log, only: tuple[str, ...]) -> None:
     log("end to end (in turn)")
-    loops = {name: run for name, run in end_to_end_loops(s).items() if name in only}
+    loops = {name: run for name, run in end_to_end_loops(settings).items() if name in only}
     runs: dict[str, list[float | None]] = {name: [] for name in loops}
-    for _ in range(s.e2e_repeats):  # in turn, so that a slow spell hits them all
+    for _ in range(settings.e2e_repeats):  # in turn, so that a slow spell hits them all
         for name, run in loops.items():
             runs[name].append(run())
     for name, values in runs.items():

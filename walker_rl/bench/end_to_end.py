@@ -36,7 +36,7 @@ from walker_rl.training import train
 
 
 def train_loop_frames_per_second(
-    s: BenchSettings, frames_per_batch: int = 1, compile_backend: str | None = None
+    settings: BenchSettings, frames_per_batch: int = 1, compile_backend: str | None = None
 ) -> float:
     """``walker_rl.training.train`` end to end (collect, store, update, log) on normal.
 
@@ -45,14 +45,14 @@ def train_loop_frames_per_second(
     first frames and compiling are left out) to the last (``steady_rate``).
     """
     config = TrainConfig(
-        device=s.device,
-        total_frames=s.e2e_frames,
+        device=settings.device,
+        total_frames=settings.e2e_frames,
         frames_per_batch=frames_per_batch,
         compile=compile_backend is not None,
         compile_backend=compile_backend or DEFAULT_COMPILE_BACKEND,
         threads=torch.get_num_threads(),  # train() sets it: keep the benchmark's
         progress=False,
-        agent=s.agent_config(),
+        agent=settings.agent_config(),
         logger=LoggerConfig(backend="none"),
         # SB3's settings: no policy checkpoints, whose scoring rounds would play noise-free
         # episodes inside the window (the default recipe's figure keeps them)
@@ -67,7 +67,7 @@ def default_updates_per_frame() -> int:
 
 
 def default_loop_frames_per_second(
-    s: BenchSettings, agent: str = "td3", hidden_matmul_dtype: str | None = None
+    settings: BenchSettings, agent: str = "td3", hidden_matmul_dtype: str | None = None
 ) -> float:
     """``python train.py``'s own recipe end to end (conf/'s defaults: LAP replay, LayerNorm
     critics, ``default_updates_per_frame()`` updates per frame, compiled losses, checkpoint
@@ -77,21 +77,21 @@ def default_loop_frames_per_second(
     (None: the default's)."""
     # compile_min_frames=0: the benchmark's few frames stand for a long run's steady loop,
     # which compiles (a run as short as the benchmark's runs eager: short_runs below)
-    overrides = [*default_recipe_overrides(s), f"agent={agent}", "compile_min_frames=0"]
+    overrides = [*default_recipe_overrides(settings), f"agent={agent}", "compile_min_frames=0"]
     if hidden_matmul_dtype is not None:
         overrides.append(f"agent.hidden_matmul_dtype={hidden_matmul_dtype}")
     return _steady_frames_per_second(compose_train_config(overrides))
 
 
-def default_recipe_overrides(s: BenchSettings) -> list[str]:
+def default_recipe_overrides(settings: BenchSettings) -> list[str]:
     """``python train.py`` overrides that run its recipe at the benchmark's sizes, for
-    ``s.e2e_frames`` frames, with the benchmark's threads and nothing logged."""
+    ``settings.e2e_frames`` frames, with the benchmark's threads and nothing logged."""
     return [
-        f"total_frames={s.e2e_frames}",
+        f"total_frames={settings.e2e_frames}",
         f"threads={torch.get_num_threads()}",
-        f"device={s.device}",
-        f"agent.hidden_sizes=[{','.join(map(str, s.hidden_sizes))}]",
-        f"agent.batch_size={s.batch_size}",
+        f"device={settings.device}",
+        f"agent.hidden_sizes=[{','.join(map(str, settings.hidden_sizes))}]",
+        f"agent.batch_size={settings.batch_size}",
         "progress=false",
         "logger=none",
     ]
@@ -129,7 +129,7 @@ def steady_rate(clock: Sequence[tuple[int, float]], from_frame: int) -> float:
     return rate(last_frames - first_frames, last_seconds - first_seconds)
 
 
-def sb3_frames_per_second(s: BenchSettings, updates_per_frame: int = 1) -> float | None:
+def sb3_frames_per_second(settings: BenchSettings, updates_per_frame: int = 1) -> float | None:
     """Stable-Baselines3's TD3 with the same settings, ``updates_per_frame`` gradient steps
     after each env step; None when it is not installed.
 
@@ -154,35 +154,37 @@ def sb3_frames_per_second(s: BenchSettings, updates_per_frame: int = 1) -> float
                 self.started = time.perf_counter()
             return True
 
-    hp = s.agent_config()
+    agent_config = settings.agent_config()
     env = gym.make(ENV_ID)
     # the same exploration as our collector: Gaussian noise of std sigma_a on every action
-    noise = NormalActionNoise(mean=np.zeros(ACTION_SIZE), sigma=np.full(ACTION_SIZE, hp.sigma_a))
+    noise = NormalActionNoise(
+        mean=np.zeros(ACTION_SIZE), sigma=np.full(ACTION_SIZE, agent_config.sigma_a)
+    )
     model = TD3(
         "MlpPolicy",
         env,
-        learning_rate=hp.lr,
+        learning_rate=agent_config.lr,
         buffer_size=ReplayConfig().capacity,
-        learning_starts=hp.learning_starts,
-        batch_size=hp.batch_size,
-        tau=hp.tau,
-        gamma=hp.gamma,
+        learning_starts=agent_config.learning_starts,
+        batch_size=agent_config.batch_size,
+        tau=agent_config.tau,
+        gamma=agent_config.gamma,
         train_freq=1,
         gradient_steps=updates_per_frame,
         action_noise=noise,
-        policy_delay=hp.policy_delay,
-        target_policy_noise=hp.sigma_t,
-        target_noise_clip=hp.noise_clip,
-        policy_kwargs={"net_arch": list(hp.hidden_sizes)},
-        device=s.device,
+        policy_delay=agent_config.policy_delay,
+        target_policy_noise=agent_config.sigma_t,
+        target_noise_clip=agent_config.noise_clip,
+        policy_kwargs={"net_arch": list(agent_config.hidden_sizes)},
+        device=settings.device,
         seed=0,
     )
-    clock_from = steady_window_start(hp, s.e2e_frames)
+    clock_from = steady_window_start(agent_config, settings.e2e_frames)
     clock = _ClockFrom(clock_from)
-    model.learn(total_timesteps=s.e2e_frames, callback=clock)
+    model.learn(total_timesteps=settings.e2e_frames, callback=clock)
     seconds = time.perf_counter() - clock.started
     env.close()
-    return rate(s.e2e_frames - clock_from, seconds)
+    return rate(settings.e2e_frames - clock_from, seconds)
 
 
 TRAIN_SCRIPT = Path(__file__).resolve().parents[2] / "train.py"
@@ -198,9 +200,9 @@ SHORT_RUN_OVERRIDES = {
 SHORT_RUN_KINDS = tuple(SHORT_RUN_OVERRIDES)
 
 
-def short_run_seconds(s: BenchSettings, kind: str, cache_dir: str) -> float | None:
-    """Wall seconds of a whole ``python train.py total_frames=<s.e2e_frames>`` process, the
-    default recipe at the benchmark's sizes with ``SHORT_RUN_OVERRIDES[kind]``, start-up and
+def short_run_seconds(settings: BenchSettings, kind: str, cache_dir: str) -> float | None:
+    """Wall seconds of a whole ``python train.py total_frames=<settings.e2e_frames>`` process,
+    the default recipe at the benchmark's sizes with ``SHORT_RUN_OVERRIDES[kind]``, start-up and
     compiling included: what a user waits for a short run. ``cache_dir`` is inductor's
     on-disk cache (``TORCHINDUCTOR_CACHE_DIR``), empty for a machine's first compiled run and
     filled by the runs before it. None where ``train.py`` is not beside the package.
@@ -212,7 +214,7 @@ def short_run_seconds(s: BenchSettings, kind: str, cache_dir: str) -> float | No
         command = [
             sys.executable,
             str(TRAIN_SCRIPT),
-            *default_recipe_overrides(s),
+            *default_recipe_overrides(settings),
             *SHORT_RUN_OVERRIDES[kind],
             f"hydra.run.dir={run_dir}/run",
         ]
@@ -224,13 +226,13 @@ def short_run_seconds(s: BenchSettings, kind: str, cache_dir: str) -> float | No
     return seconds
 
 
-def short_runs(s: BenchSettings) -> dict[str, float | None]:
-    """Median wall seconds of ``short_run_seconds`` over ``s.e2e_repeats`` rounds, by kind, in
-    turn so that a slow spell hits them all: eager; ``python train.py`` as it is, on an empty
-    inductor cache (a machine's first run); compiled on an empty cache; compiled again on the
-    cache that run filled (every later run on that machine)."""
+def short_runs(settings: BenchSettings) -> dict[str, float | None]:
+    """Median wall seconds of ``short_run_seconds`` over ``settings.e2e_repeats`` rounds, by
+    kind, in turn so that a slow spell hits them all: eager; ``python train.py`` as it is, on
+    an empty inductor cache (a machine's first run); compiled on an empty cache; compiled again
+    on the cache that run filled (every later run on that machine)."""
     seconds: dict[str, list[float | None]] = {kind: [] for kind in SHORT_RUN_KINDS}
-    for _ in range(s.e2e_repeats):
+    for _ in range(settings.e2e_repeats):
         with tempfile.TemporaryDirectory() as first, tempfile.TemporaryDirectory() as compiled:
             caches = {
                 "eager": first,
@@ -239,7 +241,7 @@ def short_runs(s: BenchSettings) -> dict[str, float | None]:
                 "compiled_warm": compiled,
             }
             for kind in SHORT_RUN_KINDS:
-                seconds[kind].append(short_run_seconds(s, kind, caches[kind]))
+                seconds[kind].append(short_run_seconds(settings, kind, caches[kind]))
     return {
         kind: None if None in values else statistics.median(values)
         for kind, values in seconds.items()

@@ -18,7 +18,6 @@ import gymnasium as gym
 import torch
 from tensordict import TensorDict
 from torch.utils.flop_counter import FlopCounterMode
-from torchrl.collectors import Collector
 from torchrl.data import TensorDictReplayBuffer
 from torchrl.envs import EnvBase
 
@@ -33,6 +32,7 @@ from walker_rl.networks import BFloat16Linear
 from walker_rl.replay import (
     make_replay_buffer,
 )
+from walker_rl.training import make_collector
 
 OBSERVATION_SIZE, ACTION_SIZE = 24, 4  # BipedalWalker-v3
 
@@ -145,7 +145,7 @@ def rate(count: int, seconds: float) -> float:
     return count / seconds if seconds > 0 else float("inf")
 
 
-def env_steps_per_second(s: BenchSettings, terrain: str = "normal") -> float:
+def env_steps_per_second(settings: BenchSettings, terrain: str = "normal") -> float:
     """Raw Gymnasium steps/s with random actions: the floor any collection pays."""
     env = gym.make(ENV_ID, hardcore=terrain == "hardcore")
     env.reset(seed=0)
@@ -153,19 +153,19 @@ def env_steps_per_second(s: BenchSettings, terrain: str = "normal") -> float:
 
     def run() -> float:
         start = time.perf_counter()
-        for _ in range(s.env_steps):
+        for _ in range(settings.env_steps):
             _, _, terminated, truncated, _ = env.step(env.action_space.sample())
             if terminated or truncated:
                 env.reset()
-        return rate(s.env_steps, time.perf_counter() - start)
+        return rate(settings.env_steps, time.perf_counter() - start)
 
-    result = median_of(s.repeats, run)
+    result = median_of(settings.repeats, run)
     env.close()
     return result
 
 
 def bench_agent(
-    s: BenchSettings,
+    settings: BenchSettings,
     env: EnvBase | None = None,
     compile_backend: str | None = None,
     kind: str = "td3",
@@ -176,43 +176,27 @@ def bench_agent(
     return make_agent(
         OBSERVATION_SIZE,
         env.action_spec,
-        s.agent_config(kind),
-        device=s.device,
+        settings.agent_config(kind),
+        device=settings.device,
         compile_losses=compile_backend is not None,
         compile_backend=compile_backend or DEFAULT_COMPILE_BACKEND,
     )
 
 
-def bench_collector(
-    env: EnvBase, agent: TD3Agent, frames_per_batch: int, total_frames: int
-) -> Collector:
-    """TorchRL's ``Collector`` with ``agent``'s noisy actor, as ``train.py`` builds it."""
-    return Collector(
-        env,
-        agent.exploration_policy,
-        frames_per_batch=frames_per_batch,
-        total_frames=total_frames,
-        env_device="cpu",
-        policy_device=agent.device,
-        storing_device=agent.device,
-        auto_register_policy_transforms=False,
-    )
-
-
-def collector_frames_per_second(s: BenchSettings, frames_per_batch: int = 1) -> float:
+def collector_frames_per_second(settings: BenchSettings, frames_per_batch: int = 1) -> float:
     """The pipeline's collection alone: TorchRL ``Collector`` with the noisy actor."""
     env = make_env("normal", seed=0)
-    agent = bench_agent(s, env)
+    agent = bench_agent(settings, env)
 
     def run() -> float:
-        collector = bench_collector(env, agent, frames_per_batch, s.collector_frames)
+        collector = make_collector(env, agent, frames_per_batch, settings.collector_frames)
         start = time.perf_counter()
         frames = sum(batch.numel() for batch in collector)
         seconds = time.perf_counter() - start
         collector.shutdown()
         return rate(frames, seconds)
 
-    return median_of(s.repeats, run)
+    return median_of(settings.repeats, run)
 
 
 def random_transitions(n: int, generator: torch.Generator | None = None) -> TensorDict:
@@ -247,7 +231,7 @@ def filled_buffer(
 
 
 def pipeline_update(
-    s: BenchSettings,
+    settings: BenchSettings,
     batch_size: int,
     sampler: str = "uniform",
     compile_backend: str | None = None,
@@ -260,15 +244,15 @@ def pipeline_update(
     ``prepare(agent, buffer)``, if given, may change the new agent and buffer first (the
     variant scripts swap in other parts this way).
     """
-    agent = bench_agent(s, compile_backend=compile_backend, kind=kind)
-    buffer = filled_buffer(sampler, s.device)
+    agent = bench_agent(settings, compile_backend=compile_backend, kind=kind)
+    buffer = filled_buffer(sampler, settings.device)
     if prepare is not None:
         prepare(agent, buffer)
     return lambda: agent.update(buffer.sample(batch_size))
 
 
 def update_steps_per_second(
-    s: BenchSettings,
+    settings: BenchSettings,
     batch_size: int,
     sampler: str,
     compile_backend: str | None = None,
@@ -281,27 +265,27 @@ def update_steps_per_second(
     so the rate does not depend on how well the model fits the benchmark's random data.
     """
     return calls_per_second(
-        pipeline_update(s, batch_size, sampler, compile_backend, kind=kind),
-        s.updates,
-        s.repeats,
+        pipeline_update(settings, batch_size, sampler, compile_backend, kind=kind),
+        settings.updates,
+        settings.repeats,
         warmup=20 if compile_backend else 10,  # compiling happens in the warm-up, untimed
     )
 
 
-def plain_td3(s: BenchSettings) -> PlainTD3:
+def plain_td3(settings: BenchSettings) -> PlainTD3:
     """``PlainTD3`` with the same networks and hyperparameters as ``bench_agent``."""
-    hp = s.agent_config()
+    agent_config = settings.agent_config()
     return PlainTD3(
         OBSERVATION_SIZE,
         ACTION_SIZE,
-        hp.hidden_sizes,
-        lr=hp.lr,
-        gamma=hp.gamma,
-        tau=hp.tau,
-        policy_noise=hp.sigma_t,
-        noise_clip=hp.noise_clip,
-        policy_delay=hp.policy_delay,
-        device=s.device,
+        agent_config.hidden_sizes,
+        lr=agent_config.lr,
+        gamma=agent_config.gamma,
+        tau=agent_config.tau,
+        policy_noise=agent_config.sigma_t,
+        noise_clip=agent_config.noise_clip,
+        policy_delay=agent_config.policy_delay,
+        device=settings.device,
     )
 
 
@@ -321,7 +305,7 @@ def plain_rows(
 
 
 def plain_update(
-    s: BenchSettings,
+    settings: BenchSettings,
     batch_size: int,
     make_step: Callable[[PlainTD3], Callable[..., object]] | None = None,
 ) -> Callable[[], object]:
@@ -329,26 +313,28 @@ def plain_update(
 
     ``make_step(td3)``, if given, returns what to call on the rows instead of ``td3.update``.
     """
-    td3 = plain_td3(s)
+    td3 = plain_td3(settings)
     step = td3.update if make_step is None else make_step(td3)
-    store = plain_rows(20_000, torch.Generator().manual_seed(0), s.device)
+    store = plain_rows(20_000, torch.Generator().manual_seed(0), settings.device)
 
     def update() -> object:
-        index = torch.randint(0, 20_000, (batch_size,), device=s.device)
+        index = torch.randint(0, 20_000, (batch_size,), device=settings.device)
         return step(*[column[index] for column in store])
 
     return update
 
 
-def plain_update_steps_per_second(s: BenchSettings, batch_size: int) -> float:
+def plain_update_steps_per_second(settings: BenchSettings, batch_size: int) -> float:
     """The no-framework reference's updates/s (``plain_update``)."""
-    return calls_per_second(plain_update(s, batch_size), s.updates, s.repeats, warmup=10)
+    return calls_per_second(
+        plain_update(settings, batch_size), settings.updates, settings.repeats, warmup=10
+    )
 
 
-def flops_per_update(s: BenchSettings, batch_size: int) -> float:
+def flops_per_update(settings: BenchSettings, batch_size: int) -> float:
     """FLOPs of one TD3 update (mean over a critic-only and a critic+actor step)."""
-    td3 = plain_td3(s)
-    batch = plain_rows(batch_size, torch.Generator().manual_seed(0), s.device)
+    td3 = plain_td3(settings)
+    batch = plain_rows(batch_size, torch.Generator().manual_seed(0), settings.device)
     counter = FlopCounterMode(display=False)
     with counter:
         td3.update(*batch)
@@ -356,23 +342,23 @@ def flops_per_update(s: BenchSettings, batch_size: int) -> float:
     return counter.get_total_flops() / 2
 
 
-def matmul_gflops(s: BenchSettings, size: int = 1024) -> float:
+def matmul_gflops(settings: BenchSettings, size: int = 1024) -> float:
     """Dense float32 ``size`` x ``size`` matrix products per second, in GFLOP/s."""
-    a, b = (torch.randn(size, size, device=s.device) for _ in range(2))
-    products_per_second = calls_per_second(lambda: a @ b, 20, s.repeats, warmup=3)
+    a, b = (torch.randn(size, size, device=settings.device) for _ in range(2))
+    products_per_second = calls_per_second(lambda: a @ b, 20, settings.repeats, warmup=3)
     return 2 * size**3 * products_per_second / 1e9
 
 
-def hidden_product_us(s: BenchSettings, dtype: str) -> float:
+def hidden_product_us(settings: BenchSettings, dtype: str) -> float:
     """Microseconds of one forward and backward pass of the product between the hidden
-    layers (the first ``s.hidden_sizes`` to the second, at ``s.batch_size`` rows) in ``dtype``:
-    ``nn.Linear`` for float32, ``BFloat16Linear`` for bfloat16."""
-    width_in, width_out = s.hidden_sizes[0], s.hidden_sizes[1]
+    layers (the first ``settings.hidden_sizes`` to the second, at ``settings.batch_size``
+    rows) in ``dtype``: ``nn.Linear`` for float32, ``BFloat16Linear`` for bfloat16."""
+    width_in, width_out = settings.hidden_sizes[0], settings.hidden_sizes[1]
     layer_class = BFloat16Linear if dtype == "bfloat16" else torch.nn.Linear
-    layer = layer_class(width_in, width_out, device=s.device)
-    inputs = torch.randn(s.batch_size, width_in, device=s.device, requires_grad=True)
+    layer = layer_class(width_in, width_out, device=settings.device)
+    inputs = torch.randn(settings.batch_size, width_in, device=settings.device, requires_grad=True)
 
     def forward_backward() -> None:
         layer(inputs).sum().backward()
 
-    return 1e6 / calls_per_second(forward_backward, 200, s.repeats, warmup=20)
+    return 1e6 / calls_per_second(forward_backward, 200, settings.repeats, warmup=20)

@@ -47,8 +47,9 @@ def acceptance_rate(sampler: PrioritizedFadeSampler, n: int) -> float:
     return float(weights.mean() / top)
 
 
-def sampler_at_scale(s: BenchSettings) -> dict[str, float]:
-    """Each replay sampler on one full storage of ``s.sampler_items``, side by side; its memory.
+def sampler_at_scale(settings: BenchSettings) -> dict[str, float]:
+    """Each replay sampler on one full storage of ``settings.sampler_items``, side by side, and
+    its memory.
 
     The samplers are ``walker_rl.replay.make_sampler``'s (TorchRL's ``RandomSampler``,
     ``FadeSampler``, and ``PrioritizedFadeSampler`` without and with fade, LAP's alpha 0.4
@@ -62,12 +63,12 @@ def sampler_at_scale(s: BenchSettings) -> dict[str, float]:
     and gathering) and per index draw alone; for the prioritised ones also per
     ``buffer.sample`` followed by ``buffer.update_priority`` of that batch with new TD errors
     (training does one per update), and the share of candidates the rejection keeps. All are
-    timed in ``s.sampler_rounds`` rounds of ``s.samples`` calls each, every round in a new
-    order (``round_orders``), median over rounds. Also the process's resident memory growth
+    timed in ``settings.sampler_rounds`` rounds of ``settings.samples`` calls each, every round
+    in a new order (``round_orders``), median over rounds. Also the process's resident memory growth
     when the storage is filled (the prioritised samplers' tables, 4 bytes per slot each, are
     made after it), and the raw bytes of the stored tensors.
     """
-    n = s.sampler_items
+    n = settings.sampler_items
     rss_before = resident_memory_mb()
     storage = DirectGatherStorage(n)  # the pipeline's storage
     uniform = TensorDictReplayBuffer(storage=storage, sampler=make_sampler("uniform"))
@@ -85,8 +86,8 @@ def sampler_at_scale(s: BenchSettings) -> dict[str, float]:
     for name in PRIORITISED_SAMPLERS:
         buffers[name].update_priority(torch.arange(n), td_errors(n, generator))
 
-    b = s.batch_size
-    errors = td_errors(s.samples * b, generator).reshape(s.samples, b)
+    b = settings.batch_size
+    errors = td_errors(settings.samples * b, generator).reshape(settings.samples, b)
     calls = {}
     for name, buffer in buffers.items():
         calls[f"{name}_sample"] = partial(buffer.sample, b)
@@ -97,13 +98,13 @@ def sampler_at_scale(s: BenchSettings) -> dict[str, float]:
     for name in calls:  # warm-up
         for _ in range(20):
             calls[name]()
-    for order in round_orders(list(calls), s.sampler_rounds):
+    for order in round_orders(list(calls), settings.sampler_rounds):
         for name in order:
             call = calls[name]
             start = time.perf_counter()
-            for _ in range(s.samples):
+            for _ in range(settings.samples):
                 call()
-            times[name].append((time.perf_counter() - start) / s.samples * 1e6)
+            times[name].append((time.perf_counter() - start) / settings.samples * 1e6)
     result: dict[str, float] = {"items": n}
     for name, values in times.items():
         result[f"{name}_us"] = statistics.median(values)
