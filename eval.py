@@ -11,7 +11,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from walker_rl.cli import eval_output_dir_error, fail, run_entry_point
+from walker_rl.cli import EXIT_CODES, eval_output_dir_error, fail, run_entry_point
 from walker_rl.config import ConfigError, EvalConfig
 from walker_rl.config_loading import load_config, register_defaults
 
@@ -30,7 +30,7 @@ def main(cfg: DictConfig) -> float:
 
         summary = evaluate(config, HydraConfig.get().runtime.output_dir)
     except (ConfigError, CheckpointError) as error:
-        fail(str(error), 2)
+        fail(str(error), EXIT_CODES["bad_input"])
     return summary["mean_return"]
 
 

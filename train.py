@@ -41,7 +41,7 @@ def main(cfg: DictConfig) -> float | None:
         if cfg.resume and record.name.startswith(RESUME_RECORD_PREFIX):
             # the refused resume's own Hydra record, written a moment ago
             shutil.rmtree(record, ignore_errors=True)
-        fail(str(error), 2)
+        fail(str(error), EXIT_CODES["bad_input"])
     from walker_rl.training import NonFiniteError, train
 
     if checkpoint is None:
@@ -50,7 +50,7 @@ def main(cfg: DictConfig) -> float | None:
     try:
         summary = train(config, run_dir, resume=checkpoint)
     except NonFiniteError as error:
-        fail(str(error), 3)
+        fail(str(error), EXIT_CODES["non_finite"])
     except KeyboardInterrupt:  # Ctrl-C while the run was being set up: nothing trained yet
         fail(f"interrupted before training started in {run_dir}", EXIT_CODES["interrupted"])
     if summary.status != "finished":

@@ -25,9 +25,9 @@ from checkpoint_replay import agent_from_checkpoint
 from selection_replay import EVAL_SEED, read_rounds, run_dir_or_tiny_run
 
 from walker_rl.bench import SMOKE_TEST
-from walker_rl.bookkeeping import candidate_path
 from walker_rl.checkpoint import load_checkpoint
 from walker_rl.evaluation import EpisodeResult, actor_from_checkpoint, run_episodes
+from walker_rl.run_files import RunFiles
 
 PLAYERS = ("online actor", "online actor + noise", "scored actor")
 
@@ -47,7 +47,6 @@ def main() -> None:
     torch.manual_seed(0)  # one stream of exploration noise, drawn candidate after candidate
     if args.quick:
         args.episodes = 1
-    checkpoints = args.run_dir / "checkpoints"
     episodes = [int(row["episode"]) for row in read_rounds(args.run_dir)]  # one file per round
     episodes = [e for e in episodes if args.first <= e <= args.last]
     if not episodes:
@@ -58,7 +57,7 @@ def main() -> None:
     print("|---|---|" + "---|" * len(PLAYERS))
     totals = {player: [] for player in PLAYERS}
     for episode in episodes:
-        sigma, played = play_three_ways(candidate_path(checkpoints, episode), seeds)
+        sigma, played = play_three_ways(RunFiles(args.run_dir).candidate(episode), seeds)
         cells = []
         for player, results in zip(PLAYERS, played, strict=True):
             totals[player] += results

@@ -23,9 +23,8 @@ from torch import nn
 
 from walker_rl.agent import TD3Agent, make_agent
 from walker_rl.checkpoint import load_checkpoint
-from walker_rl.config import AgentConfig
 from walker_rl.envs import make_env
-from walker_rl.evaluation import run_episodes
+from walker_rl.evaluation import agent_config_of, run_episodes
 from walker_rl.knobs import set_exploration_sigma
 from walker_rl.run_log import read_episodes
 
@@ -47,7 +46,7 @@ def agent_from_checkpoint(state: dict) -> tuple[TD3Agent, TensorDictModule]:
     ``sigma_a``, and the collector's noisy policy as a module ``run_episodes`` can play."""
     config = state["config"]
     action_spec = make_env(config["env"]["terrain"]).action_spec
-    agent = make_agent(state["observation_size"], action_spec, AgentConfig(**config["agent"]))
+    agent = make_agent(state["observation_size"], action_spec, agent_config_of(state))
     agent.load_state_dict(state["agent"])
     set_exploration_sigma(agent.exploration, state["knobs"]["sigma_a"])
     noisy_policy = TensorDictModule(

@@ -30,9 +30,9 @@ from pathlib import Path
 import torch
 
 from walker_rl.bench import SMOKE_TEST
-from walker_rl.bookkeeping import candidate_path
 from walker_rl.checkpoint import load_checkpoint
 from walker_rl.evaluation import actor_from_checkpoint, run_episodes
+from walker_rl.run_files import RunFiles
 from walker_rl.selection import BestActorSelector
 
 EVAL_SEED = 1000  # eval.py's first env seed
@@ -51,7 +51,7 @@ def replay(run_dir: Path, rounds: list[dict], terrain: str, episodes: int) -> tu
         kept, chosen = [], None
         for row in rounds:
             episode = int(row["episode"])
-            state = load_checkpoint(candidate_path(run_dir / "checkpoints", episode))
+            state = load_checkpoint(RunFiles(run_dir).candidate(episode))
             keep = selector.keep(
                 actor_from_checkpoint(state), episode, int(row["frames"]), float(row["avg10"])
             )
@@ -77,7 +77,7 @@ def main() -> None:
     scratch = run_dir_or_tiny_run(parser, args)  # noqa: F841 (the tiny run lives until the end)
     if args.quick:
         args.episodes, args.eval_episodes = [2, 3], 2
-    config = load_checkpoint(args.run_dir / "checkpoints" / "last.pt")["config"]
+    config = load_checkpoint(RunFiles(args.run_dir).last)["config"]
     terrain, own = config["env"]["terrain"], config["checkpoint"]["best_eval_episodes"]
     rounds = read_rounds(args.run_dir)
     _, kept = replay(args.run_dir, rounds, terrain, own)
@@ -119,7 +119,7 @@ def run_dir_or_tiny_run(
 
 def require_candidates(run_dir: Path) -> None:
     """Exits with a one-line error unless ``run_dir`` kept its candidates."""
-    if not candidate_path(run_dir / "checkpoints", 0).parent.is_dir():
+    if not RunFiles(run_dir).candidate(0).parent.is_dir():
         sys.exit(
             f"error: {run_dir}: no checkpoints/candidates/ (train it with "
             "checkpoint.keep_candidates=true)"
@@ -128,7 +128,7 @@ def require_candidates(run_dir: Path) -> None:
 
 def candidate_scores(run_dir: Path, episode: int, terrain: str, seeds: range) -> dict:
     """The candidate of ``episode`` on ``seeds``: its mean and min return, falls, episodes."""
-    state = load_checkpoint(candidate_path(run_dir / "checkpoints", episode))
+    state = load_checkpoint(RunFiles(run_dir).candidate(episode))
     results, _ = run_episodes(actor_from_checkpoint(state), terrain, seeds)
     returns = [r.episode_return for r in results]
     return {

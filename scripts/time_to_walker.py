@@ -25,6 +25,7 @@ from selection_replay import EVAL_SEED, candidate_scores, run_dir_or_tiny_run
 
 from walker_rl.bench import SMOKE_TEST
 from walker_rl.checkpoint import load_checkpoint
+from walker_rl.run_files import RunFiles
 
 
 def main() -> None:
@@ -53,7 +54,7 @@ def walker_search(run_dir: Path, episodes: int, target: float) -> list[dict]:
     with open(run_dir / "evaluations.csv", newline="") as file:
         kept = [int(r["episode"]) for r in csv.DictReader(file) if r["kept"] == "1"]
     start = summary["walking_episode"] or summary["best_episode"]
-    terrain = load_checkpoint(run_dir / "checkpoints" / "last.pt")["config"]["env"]["terrain"]
+    terrain = load_checkpoint(RunFiles(run_dir).last)["config"]["env"]["terrain"]
     seeds = range(EVAL_SEED, EVAL_SEED + episodes)
     print("| best.pt from episode | minutes | mean | min | falls |")
     print("|---|---|---|---|---|")

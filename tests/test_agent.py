@@ -13,7 +13,8 @@ import walker_rl.config
 from walker_rl.agent import TD3Agent
 from walker_rl.bench.variants import use_torchrl_actor_loss, use_torchrl_soft_update
 from walker_rl.checkpoint import CheckpointError
-from walker_rl.config import AgentConfig, cpu_has_bfloat16, resolve_hidden_matmul_dtype
+from walker_rl.config import AgentConfig
+from walker_rl.devices import cpu_has_bfloat16, resolve_hidden_matmul_dtype
 from walker_rl.envs import make_env
 from walker_rl.evaluation import actor_from_checkpoint
 from walker_rl.losses import FirstCriticTD3Loss

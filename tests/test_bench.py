@@ -213,7 +213,7 @@ def test_sampler_priorities_are_heavy_tailed_and_acceptance_exact():
     buffer.extend(measure.random_transitions(1000))
     buffer.update_priority(torch.arange(1000), samplers.td_errors(1000, generator))
     sampler = buffer.sampler
-    accepted = samplers.acceptance_rate(sampler, 1000)
+    accepted = sampler.acceptance_rate(1000)
     # rejection keeps a candidate with probability weight / bound; estimate it by drawing
     ranks = torch.randint(1, 1001, (200_000,), generator=generator)
     slots = sampler._storage_index(ranks, 1000, 1000)

@@ -273,19 +273,18 @@ def no_cpp_compiler():
 
 
 def test_without_a_cpp_compiler_inductor_falls_back_to_eager_with_one_line(no_cpp_compiler, capsys):
-    assert not compile_or_fall_back(True, "inductor")
+    assert not compile_or_fall_back("inductor")
     (line,) = capsys.readouterr().err.splitlines()
     assert line.startswith("warning: compile=true:") and "running eager" in line
     assert "/nonexistent/c++" in line  # names what was searched
-    # aot_eager needs no C++ compiler, and compile=false asks for nothing
-    assert compile_or_fall_back(True, "aot_eager") and not compile_or_fall_back(False, "inductor")
+    assert compile_or_fall_back("aot_eager")  # aot_eager needs no C++ compiler
     assert capsys.readouterr().err == ""
 
 
 def test_with_a_cpp_compiler_compile_stays_on():
     if inductor_failure() is not None:
         pytest.skip(f"no C++ compiler here: {inductor_failure()}")
-    assert compile_or_fall_back(True, "inductor")
+    assert compile_or_fall_back("inductor")
 
 
 def test_an_unknown_compile_backend_is_refused():

@@ -14,8 +14,19 @@ import yaml
 from conftest import NEEDS_CUDA, ROOT, TINY, run_train
 
 from walker_rl.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from walker_rl.config import resolve_hidden_matmul_dtype
-from walker_rl.evaluation import load_actor, run_episodes, run_name_of, summarize
+from walker_rl.devices import resolve_hidden_matmul_dtype
+from walker_rl.evaluation import (
+    actor_from_checkpoint,
+    resolve_checkpoint,
+    run_episodes,
+    run_name_of,
+    summarize,
+)
+
+
+def best_actor(run_dir):
+    """The actor eval.py plays for ``run_dir``: its ``best.pt``'s."""
+    return actor_from_checkpoint(load_checkpoint(resolve_checkpoint(run_dir)))
 
 
 @pytest.fixture(scope="module")
@@ -67,7 +78,7 @@ def test_eval_json_matches_an_independent_gymnasium_rollout(trained_run, tmp_pat
     assert result.returncode == 0, result.stderr
     assert "mean_return" in result.stdout  # the printed table
     report = json.loads((tmp_path / "eval.json").read_text())
-    actor, _ = load_actor(trained_run)
+    actor = best_actor(trained_run)
     expected = gymnasium_returns(actor, [7, 8, 9])
     got = [e["episode_return"] for e in report["per_episode"]]
     assert got == pytest.approx(expected, abs=1e-2)
@@ -87,7 +98,7 @@ def test_eval_py_plays_another_terrain(trained_run, tmp_path):
 
 
 def test_max_steps_ends_each_episode_there(trained_run):
-    actor, _ = load_actor(trained_run)
+    actor = best_actor(trained_run)
     full, _ = run_episodes(actor, "normal", [3, 4])
     assert min(result.length for result in full) > 5  # neither falls within five steps
     cut, _ = run_episodes(actor, "normal", [3, 4], max_steps=5)
@@ -95,7 +106,7 @@ def test_max_steps_ends_each_episode_there(trained_run):
 
 
 def test_same_seed_same_numbers_and_terrain_override(trained_run):
-    actor, _ = load_actor(trained_run)
+    actor = best_actor(trained_run)
     first = summarize(run_episodes(actor, "normal", [3, 4])[0])
     second = summarize(run_episodes(actor, "normal", [3, 4])[0])
     hardcore = summarize(run_episodes(actor, "hardcore", [3, 4])[0])

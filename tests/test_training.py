@@ -14,7 +14,7 @@ from test_config import options
 from walker_rl.checkpoint import load_checkpoint, save_checkpoint
 from walker_rl.compiling import inductor_failure
 from walker_rl.compose import compose_train_config
-from walker_rl.config import resolve_hidden_matmul_dtype
+from walker_rl.devices import resolve_hidden_matmul_dtype
 from walker_rl.rng import rng_state, seed_everything, set_rng_state, training_rng_kept
 from walker_rl.run_log import EPISODE_COLUMNS, Summary
 from walker_rl.training import _record_dtype, planned_frames, train

@@ -17,7 +17,8 @@ from torchrl.objectives import ValueEstimators
 
 from walker_rl.actor_average import ActorAverage, average_fraction
 from walker_rl.compiling import compile_loss
-from walker_rl.config import DEFAULT_COMPILE_BACKEND, AgentConfig, resolve_hidden_matmul_dtype
+from walker_rl.config import DEFAULT_COMPILE_BACKEND, AgentConfig
+from walker_rl.devices import resolve_hidden_matmul_dtype
 from walker_rl.exploration import make_exploration_noise
 from walker_rl.fork import (
     ForkTD3Loss,
@@ -34,7 +35,8 @@ class TD3Agent:
     """Twin critics, target policy smoothing and delayed actor updates, on TorchRL parts.
 
     ``update(batch)`` is one TD3 gradient step: the critics learn every call, the actor and
-    the target networks every ``policy_delay`` calls. ``exploration_policy`` is the actor
+    the target networks every ``policy_delay`` calls. ``exploration_policy`` is the acting
+    policy (the actor, or with ``acting_average_frames`` a moving average of its weights)
     followed by noise of std ``sigma_a`` (Gaussian, or colored: ``config.exploration_noise``),
     for the collector.
 

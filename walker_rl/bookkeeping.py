@@ -32,6 +32,7 @@ from walker_rl.knobs import read_knobs
 from walker_rl.loggers import RunLabels, make_logger
 from walker_rl.replay import n_step_return_of
 from walker_rl.rng import rng_state, training_rng_kept
+from walker_rl.run_files import RunFiles
 from walker_rl.run_log import (
     SOLVED_RETURN,
     CsvLog,
@@ -57,14 +58,14 @@ class FinishedEpisode:
 
 def finished_episodes(batch: TensorDictBase, frames: int) -> list[FinishedEpisode]:
     """The episodes that end inside a collector batch, in order; ``frames`` counts the batch."""
-    nxt = batch["next"]
-    ends = nxt["done"].reshape(-1).nonzero().reshape(-1).tolist()
+    next_step = batch["next"]
+    ends = next_step["done"].reshape(-1).nonzero().reshape(-1).tolist()
     if not ends:
         return []
-    raw_returns = nxt[RAW_RETURN].reshape(-1)
-    clipped_returns = nxt[CLIPPED_RETURN].reshape(-1)
-    lengths = nxt["step_count"].reshape(-1)
-    fell = nxt["terminated"].reshape(-1) & (nxt[RAW_REWARD].reshape(-1) <= FALL_REWARD)
+    raw_returns = next_step[RAW_RETURN].reshape(-1)
+    clipped_returns = next_step[CLIPPED_RETURN].reshape(-1)
+    lengths = next_step["step_count"].reshape(-1)
+    fell = next_step["terminated"].reshape(-1) & (next_step[RAW_REWARD].reshape(-1) <= FALL_REWARD)
     first = frames - batch.numel()
     return [
         FinishedEpisode(
@@ -80,11 +81,6 @@ def finished_episodes(batch: TensorDictBase, frames: int) -> list[FinishedEpisod
 
 def parameters_finite(agent: TD3Agent) -> bool:
     return all(bool(torch.isfinite(p).all()) for p in agent.loss.parameters())
-
-
-def candidate_path(checkpoints: Path, episode: int) -> Path:
-    """Where ``checkpoint.keep_candidates`` writes the run at the actor of ``episode``."""
-    return checkpoints / "candidates" / f"episode_{episode}.pt"
 
 
 class Bookkeeping:
@@ -111,7 +107,7 @@ class Bookkeeping:
         frames: int,
         resume: dict | None = None,
     ) -> None:
-        self.cfg, self.run_dir, self.checkpoints = cfg, run_dir, run_dir / "checkpoints"
+        self.cfg, self.run_dir, self.files = cfg, run_dir, RunFiles(run_dir)
         self.agent, self.clip, self.buffer, self.schedule = agent, clip, buffer, schedule
         self.summary, self.tracker = summary, tracker
         self.observation_size = env.observation_spec["observation"].shape[-1]
@@ -143,7 +139,7 @@ class Bookkeeping:
     def resume_selector(self, resume: dict) -> None:
         """The selector continues with the rounds and incumbent ``resume`` recorded."""
         state = resume.get("selection")
-        best = self.checkpoints / "best.pt"
+        best = self.files.best
         if state is None and self.summary.best_episode is not None and best.is_file():
             # a checkpoint written before rounds were recorded: best.pt's actor is the incumbent
             device = next(self.agent.actor.parameters()).device
@@ -196,27 +192,36 @@ class Bookkeeping:
     def episode_ended(self, episode: FinishedEpisode, frames: int, update_credit: float) -> None:
         """Every end-of-episode job, in order; ``frames`` and ``update_credit`` are the loop's."""
         self.summary.episodes += 1
-        n = self.summary.episodes
+        episode_number = self.summary.episodes
         avg10, avg100 = self.tracker.add(episode.raw_return)
         wall_time = time.perf_counter() - self.start
-        self.write_row(n, episode, avg10, avg100, wall_time)
-        self.step_schedule(n, episode.clipped_return)
+        self.write_row(episode_number, episode, avg10, avg100, wall_time)
+        self.step_schedule(episode_number, episode.clipped_return)
         self.agent.episode_ended(avg100)  # FORK's adaptive weight
         self.summary.record_progress(frames, self.agent.num_updates, wall_time)
-        self.choose_best(n, episode.frames, avg10, frames, update_credit)
-        self.cap_once_walking(n)  # walking_training_return: whether best.pt changed or not
-        self.note_solved(n, episode.frames, avg10, wall_time)
-        self.reinit_actor(n)  # after best.pt's choice, so best.pt never holds a fresh draw
-        self.save_last(n, frames, update_credit)
+        self.choose_best(episode_number, episode.frames, avg10, frames, update_credit)
+        self.cap_once_walking(
+            episode_number
+        )  # walking_training_return: whether best.pt changed or not
+        self.note_solved(episode_number, episode.frames, avg10, wall_time)
+        self.reinit_actor(
+            episode_number
+        )  # after best.pt's choice, so best.pt never holds a fresh draw
+        self.save_last(episode_number, frames, update_credit)
         write_summary(self.run_dir / "summary.json", self.summary)
-        self.show(n, episode.raw_return, avg10)
+        self.show(episode_number, episode.raw_return, avg10)
 
     def write_row(
-        self, n: int, episode: FinishedEpisode, avg10: float, avg100: float, wall_time: float
+        self,
+        episode_number: int,
+        episode: FinishedEpisode,
+        avg10: float,
+        avg100: float,
+        wall_time: float,
     ) -> None:
         """The ``episodes.csv`` row, with the schedule's values in force during the episode."""
         row = {
-            "episode": n,
+            "episode": episode_number,
             "frames": episode.frames,
             "return": episode.raw_return,
             "clipped_return": episode.clipped_return,
@@ -227,19 +232,24 @@ class Bookkeeping:
             "wall_time": wall_time,
             "rss_mb": resident_memory_mb(),
             "buffer_mb": len(self.buffer) * self.bytes_per_transition / 1e6,
-            "schedule_t": self.schedule.trigger.t(n - 1),
+            "schedule_t": self.schedule.trigger.t(episode_number - 1),
             **read_knobs(self.agent, self.clip),
         }
         self.episode_log.write(row)
         self.metrics.log_episode(row, episode.frames)
 
-    def step_schedule(self, n: int, clipped_return: float) -> None:
+    def step_schedule(self, episode_number: int, clipped_return: float) -> None:
         """The trigger sees the clipped return; the schedules set the next episode's knobs."""
-        self.schedule.on_episode_end(n, clipped_return)
+        self.schedule.on_episode_end(episode_number, clipped_return)
         self.summary.trigger_episode = self.schedule.trigger.fired_at
 
     def choose_best(
-        self, n: int, episode_frames: int, avg10: float, frames: int, update_credit: float
+        self,
+        episode_number: int,
+        episode_frames: int,
+        avg10: float,
+        frames: int,
+        update_credit: float,
     ) -> None:
         """At a new best 10-episode average, ``best.pt`` takes this state if the selector keeps
         it (scored by noise-free episodes with ``checkpoint.best_eval_episodes``)."""
@@ -247,10 +257,12 @@ class Bookkeeping:
         if summary.best_avg10 is None or avg10 > summary.best_avg10:
             summary.best_avg10 = avg10
             with training_rng_kept():  # so scoring leaves training as it was
-                kept = self.selector.keep(self.agent.candidate_actor, n, episode_frames, avg10)
+                kept = self.selector.keep(
+                    self.agent.candidate_actor, episode_number, episode_frames, avg10
+                )
             if kept:
-                summary.best_score, summary.best_episode = self.selector.best_score, n
-                self.cap_once_walking(n)  # before the save, so best.pt records the cap
+                summary.best_score, summary.best_episode = self.selector.best_score, episode_number
+                self.cap_once_walking(episode_number)  # before the save, so best.pt records the cap
             keep_candidate = self.cfg.checkpoint.keep_candidates
             if not (kept or keep_candidate) or not parameters_finite(self.agent):
                 return  # a non-finite state: the next update's check stops the run
@@ -260,13 +272,13 @@ class Bookkeeping:
                 # own state keeps the online actor, which a resume continues from
                 state["scored_actor"] = self.agent.candidate_actor.state_dict()
             if kept:
-                save_checkpoint(self.checkpoints / "best.pt", state)
+                save_checkpoint(self.files.best, state)
             if keep_candidate:
-                path = candidate_path(self.checkpoints, n)
+                path = self.files.candidate(episode_number)
                 path.parent.mkdir(exist_ok=True)
                 save_checkpoint(path, state)
 
-    def cap_once_walking(self, n: int) -> None:
+    def cap_once_walking(self, episode_number: int) -> None:
         """With any of ``schedule.walking_ceilings()`` (``walking_sigma_a``, ``walking_lr``,
         ``walking_updates_per_frame``): once a kept actor returned ``walking_return`` or more
         in every episode of its round (its score is the round's worst return), or, with
@@ -286,30 +298,32 @@ class Bookkeeping:
             current = read_knobs(self.agent, self.clip)
             for name, ceiling in ceilings.items():
                 self.schedule.cap(name, ceiling, current[name])
-            self.summary.walking_episode = n
+            self.summary.walking_episode = episode_number
 
-    def note_solved(self, n: int, episode_frames: int, avg10: float, wall_time: float) -> None:
+    def note_solved(
+        self, episode_number: int, episode_frames: int, avg10: float, wall_time: float
+    ) -> None:
         """The first episode whose 10-episode average reaches 300, and when."""
         if self.summary.first_episode_avg10_300 is None and avg10 >= SOLVED_RETURN:
-            self.summary.first_episode_avg10_300 = n
+            self.summary.first_episode_avg10_300 = episode_number
             self.summary.frames_to_avg10_300 = episode_frames
             self.summary.seconds_to_avg10_300 = wall_time
 
-    def reinit_actor(self, n: int) -> None:
+    def reinit_actor(self, episode_number: int) -> None:
         """While ``random_init_episodes`` last, the next episode is played by a new actor."""
-        if n < self.cfg.agent.random_init_episodes:
+        if episode_number < self.cfg.agent.random_init_episodes:
             self.agent.reinit_actor()
 
-    def save_last(self, n: int, frames: int, update_credit: float) -> None:
+    def save_last(self, episode_number: int, frames: int, update_credit: float) -> None:
         """``last.pt`` every ``checkpoint.every_episodes`` episodes."""
-        if n % self.cfg.checkpoint.every_episodes == 0 and parameters_finite(self.agent):
-            save_checkpoint(
-                self.checkpoints / "last.pt", self.checkpoint_state(frames, update_credit)
-            )
+        if episode_number % self.cfg.checkpoint.every_episodes == 0 and parameters_finite(
+            self.agent
+        ):
+            save_checkpoint(self.files.last, self.checkpoint_state(frames, update_credit))
 
-    def show(self, n: int, raw_return: float, avg10: float) -> None:
+    def show(self, episode_number: int, raw_return: float, avg10: float) -> None:
         self.progress.set_postfix(
-            ep=n,
+            ep=episode_number,
             ret=f"{raw_return:.0f}",
             avg10=f"{avg10:.0f}",
             fps=f"{self.summary.fps:.0f}",
@@ -332,11 +346,9 @@ class Bookkeeping:
             self.run_dir / "episodes.csv", self.cfg.objective_episodes
         )
         if parameters_finite(self.agent):
-            save_checkpoint(
-                self.checkpoints / "last.pt", self.checkpoint_state(frames, update_credit)
-            )
+            save_checkpoint(self.files.last, self.checkpoint_state(frames, update_credit))
         if self.cfg.checkpoint.save_buffer and parameters_finite(self.agent):
-            save_buffer(self.buffer, self.checkpoints / "buffer", frames)
+            save_buffer(self.buffer, self.files.buffer, frames)
         write_summary(self.run_dir / "summary.json", summary)
         self.progress.close()
         self.metrics.close()

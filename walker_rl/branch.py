@@ -35,6 +35,7 @@ from walker_rl.checkpoint import CheckpointError, load_checkpoint, save_checkpoi
 from walker_rl.config import ConfigError
 from walker_rl.config_loading import load_train_config
 from walker_rl.resume import MAY_CHANGE, assign, lookup, own_value, parse_overrides
+from walker_rl.run_files import RunFiles
 
 BRANCHABLE_PREFIX = "schedule."
 # a branch gets its own evaluation and Hydra records (.hydra*), not the source's
@@ -79,7 +80,7 @@ def branch_run(source: str | Path, target: str | Path, overrides: Sequence[str])
         ...            ["schedule.walking_lr=0.0001"])  # doctest: +SKIP
     """
     source, target = Path(source), Path(target)
-    last = source / "checkpoints" / "last.pt"
+    last = RunFiles(source).last
     if not last.is_file():
         raise ConfigError(f"{source}: no checkpoints/last.pt, nothing to branch from")
     if target.exists() and any(target.iterdir()):
@@ -100,8 +101,8 @@ def branch_run(source: str | Path, target: str | Path, overrides: Sequence[str])
     }
 
     shutil.copytree(source, target, dirs_exist_ok=True, ignore=_not_copied(source))
-    save_checkpoint(target / "checkpoints" / "last.pt", {**state, "config": changed})
-    best = target / "checkpoints" / "best.pt"
+    save_checkpoint(RunFiles(target).last, {**state, "config": changed})
+    best = RunFiles(target).best
     if best.is_file():
         saved = load_checkpoint(best)
         save_checkpoint(best, {**saved, "config": _changed_config(saved["config"], changes)})

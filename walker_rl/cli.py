@@ -24,6 +24,10 @@ from walker_rl.config_loading import is_set, unknown_key_error
 from walker_rl.resume import existing_run_error, holds_run
 
 INTERRUPTED_EXIT_CODE = 130  # as a shell reports a process ended by SIGINT
+# train.py's and eval.py's exit codes: by the status a run ended with, or why it never started
+# (bad_input: a refused value, config, checkpoint or run directory; non_finite: a loss or Q
+# estimate became NaN or infinite)
+EXIT_CODES = {"interrupted": INTERRUPTED_EXIT_CODE, "failed": 1, "bad_input": 2, "non_finite": 3}
 # keys whose value is a directory the run writes into
 OUTPUT_DIR_KEYS = ("hydra.run.dir", "hydra.sweep.dir", "resume")
 
@@ -193,11 +197,7 @@ def exit_on_bad_command_line(
     error = (also(argv) if also else None) or command_line_error(argv, conf_dir, config)
     if error:
         print(f"error: {error}", file=sys.stderr)
-        sys.exit(2)
-
-
-# train.py's exit codes by the status a run ended with
-EXIT_CODES = {"interrupted": INTERRUPTED_EXIT_CODE, "failed": 1}
+        sys.exit(EXIT_CODES["bad_input"])
 
 
 class JobFailed(Exception):

@@ -207,12 +207,12 @@ def inductor_failure() -> str | None:
     return None
 
 
-def compile_or_fall_back(requested: bool, backend: str) -> bool:
-    """``requested`` (the ``compile`` key), unless it asks for inductor and inductor cannot
-    compile here: then a one-line warning on stderr says so and the run goes on eager
-    (``False``)."""
-    if not requested or backend != "inductor":
-        return requested
+def compile_or_fall_back(backend: str) -> bool:
+    """Whether a run that asks to compile with ``backend`` does: yes, unless it asks for
+    inductor and inductor cannot compile here; then a one-line warning on stderr says so and
+    the run goes on eager (``False``)."""
+    if backend != "inductor":
+        return True
     failure = inductor_failure()
     if failure is None:
         return True

@@ -153,7 +153,7 @@ class AgentConfig:
     # n discounted rewards, then gamma^n times the target critics at the n-th next observation
     # (fewer steps where the episode ends). 1 is TD3's one-step target; agent=fork needs 1
     n_steps: int = 1
-    sigma_a: float = 0.1  # std of the Gaussian exploration noise added to actions
+    sigma_a: float = 0.1  # std of the exploration noise added to actions (either kind below)
     # gaussian: drawn afresh every step (TD3's) | colored: one sequence per episode with power
     # spectrum 1 / f ** noise_exponent (walker_rl.exploration.ColoredNoiseModule), std sigma_a
     exploration_noise: str = "gaussian"
@@ -186,7 +186,7 @@ class AgentConfig:
     # (400 -> 300) of the actor and the critics (walker_rl.networks.BFloat16Linear); parameters,
     # gradients, Adam, the first and the last layer stay float32. bfloat16 pays on CPUs with
     # bfloat16 instructions (AVX512-BF16, AMX) and costs elsewhere; auto picks it on such a
-    # CPU and float32 on any other CPU and on CUDA (resolve_hidden_matmul_dtype)
+    # CPU and float32 on any other CPU and on CUDA (walker_rl.devices)
     hidden_matmul_dtype: str = "float32"
     fork: ForkConfig = field(default_factory=ForkConfig)
 
@@ -217,11 +217,16 @@ class AgentConfig:
         _at_least("agent.candidate_average_frames", self.candidate_average_frames, 0)
         _one_of("agent.hidden_matmul_dtype", self.hidden_matmul_dtype, HIDDEN_MATMUL_DTYPES)
 
+    def first_update_frame_at(self, batch_size: int) -> int:
+        """Transitions stored before updates run on batches of ``batch_size``:
+        ``learning_starts``, and at least one batch."""
+        return max(self.learning_starts, batch_size)
+
     @property
     def first_update_frame(self) -> int:
-        """Transitions stored before the first update: ``learning_starts``, and at least one
-        batch of the starting ``batch_size`` (a batch-size schedule can move it later)."""
-        return max(self.learning_starts, self.batch_size)
+        """``first_update_frame_at`` the starting ``batch_size`` (a batch-size schedule can
+        move it later)."""
+        return self.first_update_frame_at(self.batch_size)
 
 
 @dataclass
@@ -346,7 +351,8 @@ class LoggerConfig:
         if self.backend == "tensorboard" and importlib.util.find_spec("tensorboard") is None:
             raise ConfigError(
                 "logger=tensorboard: the tensorboard package is not installed (pip install "
-                "'walker-rl[tensorboard]', or choose one of csv, none, wandb)"
+                "'walker-rl[tensorboard]', or choose one of "
+                f"{', '.join(name for name in LOGGERS if name != 'tensorboard')})"
             )
 
 
@@ -556,33 +562,6 @@ def check_device(device: str) -> None:
             )
         return
     raise ConfigError(f"device={device}: must be auto, cpu, cuda or cuda:N")
-
-
-def resolve_device(device: str) -> str:
-    import torch
-
-    if device == "auto":
-        return "cuda" if torch.cuda.is_available() else "cpu"
-    return device
-
-
-def resolve_hidden_matmul_dtype(dtype: str, device: str | Any) -> str:
-    """``agent.hidden_matmul_dtype`` as it runs on ``device``: ``auto`` is bfloat16 on a CPU
-    with bfloat16 instructions (``cpu_has_bfloat16``), float32 elsewhere, CUDA included."""
-    import torch
-
-    if dtype != "auto":
-        return dtype
-    return "bfloat16" if torch.device(device).type == "cpu" and cpu_has_bfloat16() else "float32"
-
-
-def cpu_has_bfloat16() -> bool:
-    """Whether this CPU has bfloat16 instructions, AVX512-BF16 or AMX (oneDNN's own check,
-    ``torch.ops.mkldnn._is_mkldnn_bf16_supported``, also says yes to plain AVX-512, which
-    only emulates bfloat16)."""
-    import torch
-
-    return torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported()
 
 
 # ---- checks -------------------------------------------------------------------------------

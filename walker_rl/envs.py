@@ -60,7 +60,7 @@ class SeedEachEpisode(gym.Wrapper):
 def make_gym_env(terrain: str = "normal", render: bool = False) -> SeedEachEpisode:
     """The gymnasium env under ``make_env``: BipedalWalker-v3, a new world every episode."""
     if terrain not in TERRAINS:
-        raise ValueError(f"terrain={terrain!r}: must be normal or hardcore")
+        raise ValueError(f"terrain={terrain!r}: must be one of {', '.join(TERRAINS)}")
     kwargs = {"render_mode": "rgb_array"} if render else {}
     return SeedEachEpisode(partial(gym.make, ENV_ID, hardcore=terrain == "hardcore", **kwargs))
 

@@ -13,15 +13,12 @@ import torch
 from tensordict.nn import TensorDictModule
 
 from walker_rl.checkpoint import CheckpointError, load_checkpoint
-from walker_rl.config import (
-    EPISODE_TIME_LIMIT,
-    EvalConfig,
-    WandbConfig,
-    resolve_device,
-    resolve_hidden_matmul_dtype,
-)
+from walker_rl.config import EPISODE_TIME_LIMIT, AgentConfig, EvalConfig, WandbConfig
+from walker_rl.config_loading import from_mapping
+from walker_rl.devices import resolve_device, resolve_hidden_matmul_dtype
 from walker_rl.envs import FALL_REWARD, make_gym_env
 from walker_rl.networks import make_actor
+from walker_rl.run_files import RunFiles
 from walker_rl.run_log import SOLVED_RETURN, SOLVED_WINDOW, write_json_atomic
 
 
@@ -37,7 +34,7 @@ def resolve_checkpoint(path: str | Path) -> Path:
     """A ``.pt`` file as is; a run directory gives its ``checkpoints/best.pt``."""
     path = Path(path)
     if path.is_dir():
-        best = path / "checkpoints" / "best.pt"
+        best = RunFiles(path).best
         if not best.is_file():
             raise CheckpointError(f"checkpoint {path}: a directory without checkpoints/best.pt")
         return best
@@ -54,12 +51,19 @@ def run_name_of(checkpoint: Path) -> str:
     return checkpoint.parent.resolve().name
 
 
+def agent_config_of(state: dict[str, Any]) -> AgentConfig:
+    """The agent config a checkpoint records, typed and checked; keys older than the
+    checkpoint take their defaults. A record that is not such a config: ``CheckpointError``."""
+    try:
+        return from_mapping(AgentConfig, state["config"]["agent"], "agent.")
+    except (KeyError, TypeError, ValueError) as error:  # ConfigError is a ValueError
+        raise CheckpointError(f"checkpoint records no usable agent config ({error})") from None
+
+
 def hidden_matmul_dtype_of(state: dict[str, Any], device: str | torch.device) -> str:
     """The checkpoint's ``agent.hidden_matmul_dtype`` as it runs on ``device`` (``auto``
-    resolved here, as training resolves it; checkpoints older than the key: float32)."""
-    return resolve_hidden_matmul_dtype(
-        state["config"]["agent"].get("hidden_matmul_dtype", "float32"), device
-    )
+    resolved here, as training resolves it)."""
+    return resolve_hidden_matmul_dtype(agent_config_of(state).hidden_matmul_dtype, device)
 
 
 def actor_from_checkpoint(
@@ -70,14 +74,15 @@ def actor_from_checkpoint(
     The weights are the ones ``best.pt``'s selector scored (``"scored_actor"``, written with
     ``agent.candidate_average_frames``) where the checkpoint has them, else the online actor's.
     """
+    agent = agent_config_of(state)
     try:
         actor = make_actor(
             state["observation_size"],
             state["action_size"],
-            state["config"]["agent"]["hidden_sizes"],
+            agent.hidden_sizes,
             device=device,
-            layer_norm=state["config"]["agent"].get("actor_layer_norm", False),
-            hidden_matmul_dtype=hidden_matmul_dtype_of(state, device),
+            layer_norm=agent.actor_layer_norm,
+            hidden_matmul_dtype=resolve_hidden_matmul_dtype(agent.hidden_matmul_dtype, device),
         )
         weights = state.get("scored_actor")
         if weights is None:
@@ -91,14 +96,6 @@ def actor_from_checkpoint(
     except (KeyError, RuntimeError, TypeError, ValueError) as error:
         raise CheckpointError(f"checkpoint does not hold a usable actor ({error})") from None
     return actor.eval()
-
-
-def load_actor(
-    path: str | Path, device: str | torch.device = "cpu"
-) -> tuple[TensorDictModule, dict[str, Any]]:
-    """``(actor, checkpoint state)`` from a ``.pt`` file or a run directory."""
-    state = load_checkpoint(resolve_checkpoint(path), map_location=device)
-    return actor_from_checkpoint(state, device), state
 
 
 @torch.no_grad()

@@ -12,6 +12,8 @@ from torchrl.data import TensorSpec
 from torchrl.envs.utils import ExplorationType, exploration_type
 from torchrl.modules import AdditiveGaussianModule
 
+from walker_rl.config import EXPLORATION_NOISES
+
 # one sequence per episode, longer than any: BipedalWalker-v3 stops at 1600 steps on both
 # terrains (2000, hardcore's old limit, is kept so that colored-noise runs replay)
 EPISODE_STEPS = 2000
@@ -130,6 +132,8 @@ def make_exploration_noise(
     ``AdditiveGaussianModule`` drawn afresh every step, or ``colored``, a
     ``ColoredNoiseModule`` of spectrum exponent ``exponent``; either of std ``sigma``, kept as
     a 0-dim ``sigma`` buffer that schedules change in place."""
+    if kind not in EXPLORATION_NOISES:
+        raise ValueError(f"kind={kind!r}: must be one of {', '.join(EXPLORATION_NOISES)}")
     if kind == "colored":
         return ColoredNoiseModule(action_spec, sigma, exponent).to(device)
     return AdditiveGaussianModule(

@@ -1,8 +1,10 @@
 """Named setters for what may change while training runs.
 
 Each knob sets one parameter on a live object, the way that object expects it changed, so a
-schedule never needs to know where a value lives. A new scheduled parameter is one setter
-here and one config entry.
+schedule never needs to know where a value lives. A new scheduled parameter is a name in
+``walker_rl.config.SCHEDULED_PARAMS``, a ``ScheduleConfig`` field and its end-value check
+(``TrainConfig.end_checks``), and here a setter in ``make_knobs`` and a reader in
+``read_knobs``.
 """
 
 from __future__ import annotations

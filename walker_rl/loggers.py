@@ -20,7 +20,7 @@ from typing import Any, Protocol
 from torchrl.record.loggers import TensorboardLogger as TorchRLTensorboardLogger
 from torchrl.record.loggers import WandbLogger as TorchRLWandbLogger
 
-from walker_rl.config import SCHEDULED_PARAMS, WandbConfig
+from walker_rl.config import LOGGERS, SCHEDULED_PARAMS, WandbConfig
 
 SCHEDULE_KEYS = ("schedule_t", *SCHEDULED_PARAMS)
 
@@ -255,4 +255,4 @@ def make_logger(
         )
     if backend == "tensorboard":
         return TensorboardLogger(run_dir / "tb")
-    raise ValueError(f"logger={backend}: must be one of csv, none, wandb, tensorboard")
+    raise ValueError(f"logger={backend}: must be one of {', '.join(LOGGERS)}")

@@ -50,7 +50,7 @@ def mlp(
     """ReLU hidden layers; with ``layer_norm`` each hidden layer is Linear -> LayerNorm -> ReLU.
 
     ``hidden_matmul_dtype`` is float32 or bfloat16 (``auto`` resolved by
-    ``walker_rl.config.resolve_hidden_matmul_dtype``): bfloat16 makes every Linear from one
+    ``walker_rl.devices.resolve_hidden_matmul_dtype``): bfloat16 makes every Linear from one
     hidden layer to the next a ``BFloat16Linear``; the first (from the inputs) and the last
     (to the outputs) stay float32, so observations and actions enter, and actions and
     Q-values leave, through float32 products.

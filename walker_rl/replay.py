@@ -175,6 +175,8 @@ class PrioritizedFadeSampler(FadeSampler):
             raise ValueError(f"alpha={alpha}: must be a finite number >= 0")
         if not (floor > 0 and math.isfinite(floor)):
             raise ValueError(f"floor={floor}: must be a finite number > 0")
+        if not (isinstance(refresh_every, int) and refresh_every >= 1):
+            raise ValueError(f"refresh_every={refresh_every!r}: must be an integer >= 1")
         self.alpha, self.floor, self.refresh_every = float(alpha), float(floor), refresh_every
         self.priority = torch.zeros(int(capacity), dtype=torch.float32)
         self._bound = self.floor**self.alpha  # >= every stored priority
@@ -217,6 +219,17 @@ class PrioritizedFadeSampler(FadeSampler):
         if self.fade is not None:
             weights[slots] *= self.fade_weight(ranks.double(), n)
         return weights / weights.sum()
+
+    def acceptance_rate(self, n: int) -> float:
+        """The share of uniform candidates that ``sample``'s rejection keeps with ``n`` items
+        stored: the mean of their weights over the bound they are tested against."""
+        ranks = torch.arange(1, n + 1)
+        weights = self.priority[self._storage_index(ranks, n, self.priority.numel())].double()
+        top = self._bound
+        if self.fade is not None:
+            weights = weights * self.fade_weight(ranks.double(), n)
+            top *= math.tanh(self.fade)
+        return float(weights.mean() / top)
 
     def sample(self, storage: Storage, batch_size: int) -> tuple[torch.Tensor, dict]:
         n = len(storage)

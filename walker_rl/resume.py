@@ -12,14 +12,15 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-import torch
 from hydra.core.override_parser.overrides_parser import OverridesParser
 
 from walker_rl.buffer_dump import refuse_code_in_dumps
 from walker_rl.checkpoint import load_checkpoint
 from walker_rl.config import ConfigError, TrainConfig
 from walker_rl.config_loading import load_train_config
-from walker_rl.run_log import EpisodeTracker
+from walker_rl.rng import cuda_rng_mismatch
+from walker_rl.run_files import RunFiles
+from walker_rl.run_log import progress_of
 
 # What may be given anew on resume: the run's length, and settings that leave the algorithm as
 # it is (threads and compiling can change float rounding, not what is computed; scoring
@@ -91,17 +92,14 @@ def resume_run(run_dir: str | Path, overrides: Sequence[str]) -> tuple[TrainConf
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise ConfigError(f"resume={run_dir}: no such run directory")
-    last = run_dir / "checkpoints" / "last.pt"
+    last = RunFiles(run_dir).last
     if not last.is_file():
         raise ConfigError(f"resume={run_dir}: no checkpoints/last.pt, nothing to resume")
     state = load_checkpoint(last)
-    cuda_states = len(state.get("rng", {}).get("cuda", []))
-    if cuda_states and torch.cuda.is_available() and cuda_states != torch.cuda.device_count():
-        raise ConfigError(
-            f"resume={run_dir}: the run's RNG state is for {cuda_states} CUDA device(s); "
-            f"this machine has {torch.cuda.device_count()}"
-        )
-    refuse_code_in_dumps(run_dir / "checkpoints" / "buffer", state["progress"]["frames"])
+    mismatch = cuda_rng_mismatch(state.get("rng", {}))
+    if mismatch is not None:
+        raise ConfigError(f"resume={run_dir}: {mismatch}")
+    refuse_code_in_dumps(RunFiles(run_dir).buffer, state["progress"]["frames"])
     saved = state["config"]
     scoring_change = None
     for key, value in parse_overrides(overrides).items():
@@ -130,14 +128,14 @@ def resume_run(run_dir: str | Path, overrides: Sequence[str]) -> tuple[TrainConf
             f"{', '.join(config.schedule.walking_ceilings())} once best.pt walks, so the "
             "scoring decides what is learned"
         )
-    frames, episodes = state["progress"]["frames"], state["summary"]["episodes"]
+    progress = progress_of(state)
+    frames, episodes = progress.frames, progress.episodes
     if config.budget_spent(frames, episodes):
         raise ConfigError(
             f"resume={run_dir}: the run already has {frames} frames and {episodes} episodes; "
             "give a larger total_frames or total_episodes to extend it"
         )
-    tracker = EpisodeTracker()
-    tracker.extend(state["progress"]["recent_returns"])
+    tracker = progress.tracker
     if config.target_reached(tracker.avg10):
         raise ConfigError(
             f"resume={run_dir}: the run's 10-episode average {tracker.avg10:.1f} has reached "
@@ -149,7 +147,7 @@ def resume_run(run_dir: str | Path, overrides: Sequence[str]) -> tuple[TrainConf
 
 def holds_run(run_dir: str | Path) -> bool:
     """Whether ``run_dir`` holds a run already: its log or its checkpoint."""
-    files = (Path(run_dir) / "episodes.csv", Path(run_dir) / "checkpoints" / "last.pt")
+    files = (Path(run_dir) / "episodes.csv", RunFiles(Path(run_dir)).last)
     return any(file.exists() or file.is_symlink() for file in files)
 
 

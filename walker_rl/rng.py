@@ -39,6 +39,18 @@ def rng_state() -> dict:
     return state
 
 
+def cuda_rng_mismatch(state: dict) -> str | None:
+    """Why ``state`` (an ``rng_state``) cannot restore this machine's CUDA generators, or None:
+    it holds one per CUDA device of the machine that saved it."""
+    cuda = state.get("cuda")
+    if cuda is None or not torch.cuda.is_available() or len(cuda) == torch.cuda.device_count():
+        return None
+    return (
+        f"the run's RNG state is for {len(cuda)} CUDA device(s); "
+        f"this machine has {torch.cuda.device_count()}"
+    )
+
+
 def set_rng_state(state: dict) -> None:
     version, internal, gauss = state["python"]
     random.setstate((version, tuple(internal), gauss))
@@ -46,13 +58,10 @@ def set_rng_state(state: dict) -> None:
     np.random.set_state((name, keys.numpy().astype(np.uint32), pos, has_gauss, cached))
     torch.set_rng_state(state["torch"])
     if "cuda" in state and torch.cuda.is_available():
-        cuda = state["cuda"]
-        if len(cuda) != torch.cuda.device_count():
-            raise ValueError(
-                f"the checkpoint's RNG state is for {len(cuda)} CUDA device(s); "
-                f"this machine has {torch.cuda.device_count()}"
-            )
-        torch.cuda.set_rng_state_all(cuda)
+        mismatch = cuda_rng_mismatch(state)
+        if mismatch is not None:
+            raise ValueError(mismatch)
+        torch.cuda.set_rng_state_all(state["cuda"])
 
 
 @contextmanager

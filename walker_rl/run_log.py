@@ -53,7 +53,7 @@ class Summary:
     objective: float | None = None  # mean return of the last objective_episodes episodes
     best_score: float | None = None  # best.pt's worst return in the scoring round it won
     best_episode: int | None = None  # the episode after which best.pt was written
-    # the episode after which schedule.walking_sigma_a / walking_lr capped sigma_a / lr
+    # the episode after which the schedule.walking_* caps (sigma_a, lr, updates per frame) apply
     walking_episode: int | None = None
     # agent.hidden_matmul_dtype as it ran on this machine (auto resolved): float32 | bfloat16
     hidden_matmul_dtype: str | None = None
@@ -85,6 +85,22 @@ class EpisodeTracker:
     @property
     def avg10(self) -> float:
         return _mean(self.last10) if self.last10 else -math.inf
+
+
+@dataclass(frozen=True)
+class Progress:
+    """How far a checkpointed run had come (``progress_of``)."""
+
+    frames: int
+    episodes: int
+    tracker: EpisodeTracker  # its last episodes' returns, for the running averages
+
+
+def progress_of(state: dict[str, Any]) -> Progress:
+    """The frames, episodes and recent returns a checkpoint (``last.pt``) records."""
+    tracker = EpisodeTracker()
+    tracker.extend(state["progress"]["recent_returns"])
+    return Progress(state["progress"]["frames"], state["summary"]["episodes"], tracker)
 
 
 def _mean(values: deque) -> float:

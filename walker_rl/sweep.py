@@ -2,7 +2,7 @@
 
 One row per job: its overrides (what differs between jobs), status, best 10-episode average
 and the first episode whose 10-episode average reached 300. A job that failed before writing
-``summary.json`` is listed as failed. A sweep stopped by Ctrl-C (``train.py`` calls
+``summary.json`` is listed as failed. A sweep stopped by Ctrl-C (``walker_rl.cli.fail`` calls
 ``mark_interrupted``) says so above its table. ``python -m walker_rl.plot SWEEP_DIR`` draws
 the runs.
 """

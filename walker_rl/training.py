@@ -23,12 +23,14 @@ from walker_rl.agent import TD3Agent, make_agent
 from walker_rl.bookkeeping import Bookkeeping, finished_episodes
 from walker_rl.buffer_dump import load_buffer
 from walker_rl.compiling import compile_or_fall_back
-from walker_rl.config import EPISODE_TIME_LIMIT, TrainConfig, resolve_device
+from walker_rl.config import EPISODE_TIME_LIMIT, TrainConfig
+from walker_rl.devices import resolve_device
 from walker_rl.envs import RAW_REWARD, episode_seeder, make_env, reward_clip_of
 from walker_rl.knobs import Knob, make_knobs, read_knobs
 from walker_rl.replay import is_prioritized, make_replay_buffer, n_step_return_of
 from walker_rl.rng import seed_everything, set_rng_state
-from walker_rl.run_log import EpisodeTracker, Summary, truncate_csv
+from walker_rl.run_files import RunFiles
+from walker_rl.run_log import EpisodeTracker, Progress, Summary, progress_of, truncate_csv
 from walker_rl.schedules import ScheduleHook, build_schedule_hook
 from walker_rl.stopping import StopRequest
 
@@ -109,7 +111,7 @@ def _compiles(cfg: TrainConfig, frames: int, episodes: int) -> bool:
             file=sys.stderr,
         )
         return False
-    return compile_or_fall_back(True, cfg.compile_backend)
+    return compile_or_fall_back(cfg.compile_backend)
 
 
 def _restore(
@@ -129,15 +131,14 @@ def _restore(
         knobs[name](value)
     summary = Summary(**resume["summary"])
     summary.status = "running"
-    tracker = EpisodeTracker()
-    tracker.extend(resume["progress"]["recent_returns"])
-    frames = resume["progress"]["frames"]
+    progress = progress_of(resume)
+    tracker, frames = progress.tracker, progress.frames
     # the next reset starts the episode the uninterrupted run would have played next
     episode_seeder(env).episodes = summary.episodes + 1
     truncate_csv(run_dir / "episodes.csv", "episode", summary.episodes)
     truncate_csv(run_dir / "updates.csv", "frames", frames)
     truncate_csv(run_dir / "evaluations.csv", "episode", summary.episodes)
-    load_buffer(buffer, run_dir / "checkpoints" / "buffer", frames)
+    load_buffer(buffer, RunFiles(run_dir).buffer, frames)
     n_step_return = n_step_return_of(buffer)
     if n_step_return is not None:
         n_step_return.load_waiting_state(resume["n_step_return"])
@@ -159,12 +160,10 @@ def train(
     loop with it).
     """
     run_dir = Path(run_dir)
-    (run_dir / "checkpoints").mkdir(parents=True, exist_ok=True)
+    RunFiles(run_dir).checkpoints.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(cfg.threads)
-    done = (
-        (0, 0) if resume is None else (resume["progress"]["frames"], resume["summary"]["episodes"])
-    )
-    compile_losses = _compiles(cfg, *done)
+    progress = Progress(0, 0, EpisodeTracker()) if resume is None else progress_of(resume)
+    compile_losses = _compiles(cfg, progress.frames, progress.episodes)
     seed_everything(cfg.seed)
     device = resolve_device(cfg.device)
 
@@ -220,7 +219,7 @@ def train(
                 frames += batch.numel()
                 bookkeeping.stored(transitions)
 
-                if len(buffer) >= max(cfg.agent.learning_starts, agent.batch_size):
+                if len(buffer) >= cfg.agent.first_update_frame_at(agent.batch_size):
                     update_credit += batch.numel() * agent.updates_per_frame
                     while update_credit >= 1.0 and not stop.now:
                         update_credit -= 1.0

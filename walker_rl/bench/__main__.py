@@ -35,8 +35,8 @@ from walker_rl.config import (
     PRIORITISED_SAMPLERS,
     ConfigError,
     check_device,
-    resolve_device,
 )
+from walker_rl.devices import resolve_device
 
 QUICK = BenchSettings(
     repeats=1,
@@ -181,63 +181,73 @@ def _end_to_end(settings: BenchSettings, record, log, only: tuple[str, ...]) -> 
 NOT_RUN = "not run"  # a ratio whose figures belong to sections this run left out
 
 
-def _ratios(f: dict[str, float | None]) -> dict[str, float | None | str]:
+def _ratios(figures: dict[str, float | None]) -> dict[str, float | None | str]:
     """Every ratio: None where a figure is None (SB3 not installed), NOT_RUN where one is
     missing (its section was not run)."""
     compiled = f"update_per_s_b100_uniform_compiled_{DEFAULT_COMPILE_BACKEND}"
     gflops_figures = ("update_per_s_b100_uniform", "flops_per_update_b100", "matmul_gflops_1024")
     update_gflops: float | None | str = NOT_RUN
-    if all(name in f for name in gflops_figures):
-        update, flops, peak = (f[name] for name in gflops_figures)
+    if all(name in figures for name in gflops_figures):
+        update, flops, peak = (figures[name] for name in gflops_figures)
         update_gflops = _divide(None if update is None else update * flops / 1e9, peak)
     ratios = {
-        "update_vs_plain_b100": _ratio(f, "update_per_s_b100_uniform", "plain_update_per_s_b100"),
-        "update_vs_plain_b512": _ratio(f, "update_per_s_b512_uniform", "plain_update_per_s_b512"),
+        "update_vs_plain_b100": _ratio(
+            figures, "update_per_s_b100_uniform", "plain_update_per_s_b100"
+        ),
+        "update_vs_plain_b512": _ratio(
+            figures, "update_per_s_b512_uniform", "plain_update_per_s_b512"
+        ),
         "fork_vs_td3_update_b100": _ratio(
-            f, "fork_update_per_s_b100_uniform", "update_per_s_b100_uniform"
+            figures, "fork_update_per_s_b100_uniform", "update_per_s_b100_uniform"
         ),
         **{
             f"compiled_{backend}_vs_eager_b100": _ratio(
-                f, f"update_per_s_b100_uniform_compiled_{backend}", "update_per_s_b100_uniform"
+                figures,
+                f"update_per_s_b100_uniform_compiled_{backend}",
+                "update_per_s_b100_uniform",
             )
             for backend in COMPILE_BACKENDS
         },
-        "compiled_vs_plain_b100": _ratio(f, compiled, "plain_update_per_s_b100"),
+        "compiled_vs_plain_b100": _ratio(figures, compiled, "plain_update_per_s_b100"),
         # the same arithmetic but for the rounding of the 400 -> 300 products to bfloat16
         "compiled_bfloat16_vs_plain_b100": _ratio(
-            f, f"{compiled}_bfloat16", "plain_update_per_s_b100"
+            figures, f"{compiled}_bfloat16", "plain_update_per_s_b100"
         ),
-        "compiled_bfloat16_vs_compiled_b100": _ratio(f, f"{compiled}_bfloat16", compiled),
+        "compiled_bfloat16_vs_compiled_b100": _ratio(figures, f"{compiled}_bfloat16", compiled),
         "compiled_vs_plain_b512": _ratio(
-            f,
+            figures,
             f"update_per_s_b512_uniform_compiled_{DEFAULT_COMPILE_BACKEND}",
             "plain_update_per_s_b512",
         ),
-        "train_loop_vs_sb3": _ratio(f, "train_loop_fps", "sb3_fps"),
-        "train_loop_compiled_vs_sb3": _ratio(f, "train_loop_fps_compiled", "sb3_fps"),
+        "train_loop_vs_sb3": _ratio(figures, "train_loop_fps", "sb3_fps"),
+        "train_loop_compiled_vs_sb3": _ratio(figures, "train_loop_fps_compiled", "sb3_fps"),
         "default_loop_vs_sb3_same_updates_per_frame": _ratio(
-            f, "default_loop_fps", "sb3_fps_default_updates_per_frame"
+            figures, "default_loop_fps", "sb3_fps_default_updates_per_frame"
         ),
         "default_loop_float32_vs_sb3_same_updates_per_frame": _ratio(
-            f, "default_loop_fps_float32", "sb3_fps_default_updates_per_frame"
+            figures, "default_loop_fps_float32", "sb3_fps_default_updates_per_frame"
         ),
         "default_loop_vs_default_loop_float32": _ratio(
-            f, "default_loop_fps", "default_loop_fps_float32"
+            figures, "default_loop_fps", "default_loop_fps_float32"
         ),
-        "default_fork_loop_vs_default_loop": _ratio(f, "default_fork_loop_fps", "default_loop_fps"),
+        "default_fork_loop_vs_default_loop": _ratio(
+            figures, "default_fork_loop_fps", "default_loop_fps"
+        ),
         # the share of python train.py's time per frame that collection alone takes (the
         # collector with the noisy actor, 10 frames per batch): the most an asynchronous
         # collector, stepping the env in another process beside the updates, could hide
-        "collection_share_of_default_loop": _ratio(f, "default_loop_fps", "collector_fps_batch10"),
+        "collection_share_of_default_loop": _ratio(
+            figures, "default_loop_fps", "collector_fps_batch10"
+        ),
         "update_gflops_vs_matmul_peak": update_gflops,
         # time of the 400 -> 300 product, forward and backward: bfloat16 / float32
         "hidden_product_time_bfloat16_vs_float32": _ratio(
-            f, "hidden_product_us_bfloat16", "hidden_product_us_float32"
+            figures, "hidden_product_us_bfloat16", "hidden_product_us_float32"
         ),
         # speed of a short compiled run against eager: eager's seconds / compiled's
         **{
             f"short_run_{kind}_vs_eager": _ratio(
-                f, "short_run_seconds_eager", f"short_run_seconds_{kind}"
+                figures, "short_run_seconds_eager", f"short_run_seconds_{kind}"
             )
             for kind in end_to_end.SHORT_RUN_KINDS
             if kind != "eager"
@@ -248,13 +258,15 @@ def _ratios(f: dict[str, float | None]) -> dict[str, float | None | str]:
     for sampler in ("fade", *PRIORITISED_SAMPLERS):
         for what in ("sample", "index"):
             ratios[f"{sampler}_vs_uniform_{what}_time"] = _ratio(
-                f, f"sampler_{sampler}_{what}_us", f"sampler_uniform_{what}_us"
+                figures, f"sampler_{sampler}_{what}_us", f"sampler_uniform_{what}_us"
             )
     for sampler in PRIORITISED_SAMPLERS:
         ratios[f"{sampler}_sample_update_vs_uniform_sample_time"] = _ratio(
-            f, f"sampler_{sampler}_sample_update_us", "sampler_uniform_sample_us"
+            figures, f"sampler_{sampler}_sample_update_us", "sampler_uniform_sample_us"
         )
-    ratios["buffer_memory_vs_raw"] = _ratio(f, "sampler_buffer_rss_mb", "sampler_buffer_raw_mb")
+    ratios["buffer_memory_vs_raw"] = _ratio(
+        figures, "sampler_buffer_rss_mb", "sampler_buffer_raw_mb"
+    )
     return ratios
 
 
@@ -263,10 +275,12 @@ def _median(values: list[float | None]) -> float | None:
     return statistics.median(present) if present else None
 
 
-def _ratio(figures: dict[str, float | None], a: str, b: str) -> float | None | str:
-    if a not in figures or b not in figures:
+def _ratio(
+    figures: dict[str, float | None], numerator: str, denominator: str
+) -> float | None | str:
+    if numerator not in figures or denominator not in figures:
         return NOT_RUN
-    return _divide(figures[a], figures[b])
+    return _divide(figures[numerator], figures[denominator])
 
 
 def _divide(a: float | None, b: float | None) -> float | None:

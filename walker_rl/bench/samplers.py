@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import itertools
-import math
 import statistics
 import time
 from collections.abc import Callable
@@ -13,10 +12,9 @@ import torch
 from torchrl.data import TensorDictReplayBuffer
 
 from walker_rl.bench.measure import BenchSettings, random_transitions, round_orders
-from walker_rl.config import PRIORITISED_SAMPLERS, SAMPLERS
+from walker_rl.config import PRIORITISED_SAMPLERS, SAMPLERS, ReplayConfig
 from walker_rl.replay import (
     DirectGatherStorage,
-    PrioritizedFadeSampler,
     make_sampler,
 )
 from walker_rl.run_log import resident_memory_mb
@@ -33,18 +31,6 @@ def td_errors(n: int, generator: torch.Generator) -> torch.Tensor:
     normal = torch.randn(n, generator=generator)
     chi2 = torch.randn(n, 3, generator=generator).pow(2).sum(-1)
     return TD_SCALE * normal / (chi2 / 3).sqrt()
-
-
-def acceptance_rate(sampler: PrioritizedFadeSampler, n: int) -> float:
-    """The share of uniform candidates that ``sampler``'s rejection keeps with ``n`` items
-    stored: the mean of their weights over the bound they are tested against."""
-    ranks = torch.arange(1, n + 1)
-    slots = sampler._storage_index(ranks, n, sampler.priority.numel())
-    weights, top = sampler.priority[slots].double(), sampler._bound
-    if sampler.fade is not None:
-        weights = weights * sampler.fade_weight(ranks.double(), n)
-        top *= math.tanh(sampler.fade)
-    return float(weights.mean() / top)
 
 
 def sampler_at_scale(settings: BenchSettings) -> dict[str, float]:
@@ -68,32 +54,36 @@ def sampler_at_scale(settings: BenchSettings) -> dict[str, float]:
     when the storage is filled (the prioritised samplers' tables, 4 bytes per slot each, are
     made after it), and the raw bytes of the stored tensors.
     """
-    n = settings.sampler_items
+    items = settings.sampler_items
     rss_before = resident_memory_mb()
-    storage = DirectGatherStorage(n)  # the pipeline's storage
+    storage = DirectGatherStorage(items)  # the pipeline's storage
     uniform = TensorDictReplayBuffer(storage=storage, sampler=make_sampler("uniform"))
     chunk = 100_000
     generator = torch.Generator().manual_seed(0)
-    for first in range(0, n, chunk):
-        uniform.extend(random_transitions(min(chunk, n - first), generator))
+    for first in range(0, items, chunk):
+        uniform.extend(random_transitions(min(chunk, items - first), generator))
     rss_after = resident_memory_mb()  # the storage's memory, before any priority table
     raw_mb = sum(t.nbytes for t in storage._storage.values(True, True)) / 1e6
     buffers = {"uniform": uniform}
-    for name in SAMPLERS[1:]:
-        sampler = make_sampler(name, 7.0, n)
-        sampler.extend(torch.arange(n))  # the writes it missed, through its own hook
+    for name in SAMPLERS:
+        if name == "uniform":
+            continue
+        sampler = make_sampler(name, ReplayConfig.fade, items)
+        sampler.extend(torch.arange(items))  # the writes it missed, through its own hook
         buffers[name] = TensorDictReplayBuffer(storage=storage, sampler=sampler)
     for name in PRIORITISED_SAMPLERS:
-        buffers[name].update_priority(torch.arange(n), td_errors(n, generator))
+        buffers[name].update_priority(torch.arange(items), td_errors(items, generator))
 
-    b = settings.batch_size
-    errors = td_errors(settings.samples * b, generator).reshape(settings.samples, b)
+    batch_size = settings.batch_size
+    errors = td_errors(settings.samples * batch_size, generator).reshape(
+        settings.samples, batch_size
+    )
     calls = {}
     for name, buffer in buffers.items():
-        calls[f"{name}_sample"] = partial(buffer.sample, b)
-        calls[f"{name}_index"] = partial(buffer.sampler.sample, storage, b)
+        calls[f"{name}_sample"] = partial(buffer.sample, batch_size)
+        calls[f"{name}_index"] = partial(buffer.sampler.sample, storage, batch_size)
         if name in PRIORITISED_SAMPLERS:
-            calls[f"{name}_sample_update"] = _sample_and_update(buffer, b, errors)
+            calls[f"{name}_sample_update"] = _sample_and_update(buffer, batch_size, errors)
     times: dict[str, list[float]] = {name: [] for name in calls}
     for name in calls:  # warm-up
         for _ in range(20):
@@ -105,11 +95,11 @@ def sampler_at_scale(settings: BenchSettings) -> dict[str, float]:
             for _ in range(settings.samples):
                 call()
             times[name].append((time.perf_counter() - start) / settings.samples * 1e6)
-    result: dict[str, float] = {"items": n}
+    result: dict[str, float] = {"items": items}
     for name, values in times.items():
         result[f"{name}_us"] = statistics.median(values)
     for name in PRIORITISED_SAMPLERS:
-        result[f"{name}_acceptance"] = acceptance_rate(buffers[name].sampler, n)
+        result[f"{name}_acceptance"] = buffers[name].sampler.acceptance_rate(items)
     result["buffer_raw_mb"] = raw_mb
     result["buffer_rss_mb"] = rss_after - rss_before
     return result
