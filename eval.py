@@ -20,6 +20,7 @@ register_defaults()
 
 @hydra.main(version_base="1.3", config_path="conf/eval", config_name="eval")
 def main(cfg: DictConfig) -> float:
+    """Scores one checkpoint; returns its mean return (what a sweep over checkpoints reads)."""
     from hydra.core.hydra_config import HydraConfig
 
     from walker_rl.checkpoint import CheckpointError

@@ -9,9 +9,8 @@ from tensordict import TensorDict
 from torchrl.collectors import Collector
 from torchrl.objectives import SoftUpdate, TD3Loss, ValueEstimators
 
-import walker_rl.config
+import walker_rl.devices
 from walker_rl.agent import TD3Agent
-from walker_rl.bench.variants import use_torchrl_actor_loss, use_torchrl_soft_update
 from walker_rl.checkpoint import CheckpointError
 from walker_rl.config import AgentConfig
 from walker_rl.devices import cpu_has_bfloat16, resolve_hidden_matmul_dtype
@@ -19,7 +18,7 @@ from walker_rl.envs import make_env
 from walker_rl.evaluation import actor_from_checkpoint
 from walker_rl.losses import FirstCriticTD3Loss
 from walker_rl.networks import BFloat16Linear, make_actor, make_critic, xavier_reinit_
-from walker_rl.target_update import ForeachSoftUpdate
+from walker_rl.target_update import ForeachSoftUpdate, make_soft_update
 from walker_rl.training import STORED_KEYS
 
 HP = AgentConfig(hidden_sizes=[32, 24])
@@ -152,10 +151,12 @@ def test_n_step_transitions_discount_the_bootstrap_by_gamma_to_their_steps(env, 
 
 
 def _torchrl_parts_agent(env, hp):
-    """A TD3Agent with TorchRL's own TD3Loss.actor_loss and SoftUpdate, for comparisons."""
+    """A TD3Agent with TorchRL's own TD3Loss.actor_loss (both critics) and SoftUpdate, for
+    comparisons. The loss object stays (its parameters and state); only its class changes."""
     agent = TD3Agent(24, env.action_spec, hp)
-    use_torchrl_actor_loss(agent)
-    use_torchrl_soft_update(agent)
+    agent.loss.__class__ = TD3Loss
+    agent._actor_loss = agent.loss.actor_loss
+    agent.target_updater = make_soft_update(agent.loss, 1.0 - agent.target_updater.eps, SoftUpdate)
     return agent
 
 
@@ -383,7 +384,7 @@ def test_bfloat16_rounds_only_the_products_between_hidden_layers(
 def test_auto_rounds_to_bfloat16_only_on_a_cpu_with_bfloat16_instructions(
     env, dtype, native, monkeypatch
 ):
-    monkeypatch.setattr(walker_rl.config, "cpu_has_bfloat16", lambda: native)
+    monkeypatch.setattr(walker_rl.devices, "cpu_has_bfloat16", lambda: native)
     on_cpu = {"auto": "bfloat16" if native else "float32"}.get(dtype, dtype)
     assert resolve_hidden_matmul_dtype(dtype, "cpu") == on_cpu
     assert resolve_hidden_matmul_dtype(dtype, "cuda:0") == ("float32" if dtype == "auto" else dtype)

@@ -19,7 +19,14 @@ from omegaconf import OmegaConf
 
 from walker_rl.cli import command_line_error
 from walker_rl.compose import CONF_DIR, compose_train_config
-from walker_rl.config import MAX_SEED, SCHEDULED_PARAMS, ConfigError, EvalConfig, TrainConfig
+from walker_rl.config import (
+    MAX_SEED,
+    SCHEDULED_PARAMS,
+    SCHEDULED_VALUE_CHECKS,
+    ConfigError,
+    EvalConfig,
+    TrainConfig,
+)
 from walker_rl.config_loading import load_config, register_defaults
 
 
@@ -593,3 +600,8 @@ def test_the_walk_accepts_good_values(cls, name, conf_dir):
     for override in ("seed=0", f"seed={MAX_SEED}", "agent.lr=0.001", "wandb.tags=[a,b]"):
         assert first_error(override, conf_dir, name, cls) is None, override
     assert first_error(f"seed={MAX_SEED}", CONF_DIR / "eval", "eval", EvalConfig) is None
+
+
+def test_every_scheduled_parameter_has_one_value_rule():
+    # agent.*, env.recipe.* and schedule.*.end/before_trigger all check against this table
+    assert tuple(SCHEDULED_VALUE_CHECKS) == SCHEDULED_PARAMS

@@ -7,7 +7,7 @@ import pytest
 import yaml
 from conftest import ROOT
 
-from walker_rl.plot import _reached_target, find_runs
+from walker_rl.plot import _reached_target
 from walker_rl.report import (
     bootstrap_interval,
     frames_table,
@@ -17,6 +17,7 @@ from walker_rl.report import (
     variant_table,
     window_table,
 )
+from walker_rl.run_log import find_runs
 
 CONTROL = ROOT / "results" / "paper_normal_fpb10"
 

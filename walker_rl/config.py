@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import importlib.util
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -72,17 +73,11 @@ class RecipeConfig:
     def __post_init__(self) -> None:
         # the same rules as the keys these values are copied into, so that a bad recipe value
         # is reported under the key that was typed, not under agent.* or schedule.*
-        for name in ("lr", "lr_end"):
-            _positive(f"env.recipe.{name}", getattr(self, name))
-        for name in ("tau", "tau_end"):
-            _in_unit_interval(f"env.recipe.{name}", getattr(self, name))
-        for name in ("sigma_a", "sigma_a_end", "sigma_t", "sigma_t_end"):
-            _at_least(f"env.recipe.{name}", getattr(self, name), 0.0)
-        for name in ("batch_size", "batch_size_end"):
-            _at_least(f"env.recipe.{name}", getattr(self, name), 1)
+        for name, check in SCHEDULED_VALUE_CHECKS.items():
+            for field_name in (name, f"{name}_end"):
+                if hasattr(self, field_name):
+                    check(f"env.recipe.{field_name}", getattr(self, field_name))
         _one_of("env.recipe.batch_size_kind", self.batch_size_kind, SCHEDULE_KINDS)
-        for name in ("min_reward", "min_reward_end"):
-            _at_most(f"env.recipe.{name}", getattr(self, name), 0.0)
         _at_least("env.recipe.horizon", self.horizon, 1)
         _finite("env.recipe.stall_reward", self.stall_reward)
         _at_least("env.recipe.buffer_size", self.buffer_size, 1)
@@ -98,7 +93,7 @@ class EnvConfig:
 
     def __post_init__(self) -> None:
         _one_of("env.terrain", self.terrain, TERRAINS)
-        _at_most("env.min_reward", self.min_reward, 0.0)
+        SCHEDULED_VALUE_CHECKS["min_reward"]("env.min_reward", self.min_reward)
 
 
 @dataclass
@@ -193,8 +188,9 @@ class AgentConfig:
     def __post_init__(self) -> None:
         _one_of("agent.kind", self.kind, AGENT_KINDS)
         _layer_widths("agent.hidden_sizes", self.hidden_sizes)
-        _positive("agent.lr", self.lr)
-        _in_unit_interval("agent.tau", self.tau)
+        for name, check in SCHEDULED_VALUE_CHECKS.items():
+            if hasattr(self, name):
+                check(f"agent.{name}", getattr(self, name))
         _in_unit_interval("agent.gamma", self.gamma)
         _at_least("agent.n_steps", self.n_steps, 1)
         if self.kind == "fork" and self.n_steps != 1:
@@ -202,14 +198,10 @@ class AgentConfig:
                 f"agent.n_steps={self.n_steps}: agent=fork needs 1 (its system network "
                 "learns the next observation of one step)"
             )
-        _at_least("agent.sigma_a", self.sigma_a, 0.0)
         _one_of("agent.exploration_noise", self.exploration_noise, EXPLORATION_NOISES)
         _at_least("agent.noise_exponent", self.noise_exponent, 0.0)
-        _at_least("agent.sigma_t", self.sigma_t, 0.0)
         _at_least("agent.noise_clip", self.noise_clip, 0.0)
         _at_least("agent.policy_delay", self.policy_delay, 1)
-        _at_least("agent.batch_size", self.batch_size, 1)
-        _positive("agent.updates_per_frame", self.updates_per_frame)
         _at_least("agent.learning_starts", self.learning_starts, 0)
         _at_least("agent.random_init_episodes", self.random_init_episodes, 0)
         _one_of("agent.critic_loss", self.critic_loss, CRITIC_LOSSES)
@@ -314,10 +306,11 @@ class ScheduleConfig:
             param: ParamSchedule = getattr(self, name)
             _one_of(f"schedule.{name}.kind", param.kind, SCHEDULE_KINDS)
             _positive(f"schedule.{name}.horizon_scale", param.horizon_scale)
-        for field_name in ("end", "before_trigger"):
-            value = getattr(self.updates_per_frame, field_name)
-            if value is not None:
-                _positive(f"schedule.updates_per_frame.{field_name}", value)
+        for name, check in SCHEDULED_VALUE_CHECKS.items():
+            for field_name in ("end", "before_trigger"):
+                value = getattr(getattr(self, name), field_name)
+                if value is not None:
+                    check(f"schedule.{name}.{field_name}", value)
 
     def walking_ceilings(self) -> dict[str, float]:
         """The knobs capped once ``best.pt`` walks, by parameter name: ``walking_sigma_a``,
@@ -475,19 +468,6 @@ class TrainConfig:
                     f"schedule.batch_size.{name}={batch_size}: must not exceed "
                     f"replay.capacity={self.replay.capacity}"
                 )
-        end_checks = {
-            "lr": _positive,
-            "tau": _in_unit_interval,
-            "sigma_a": lambda key, value: _at_least(key, value, 0.0),
-            "sigma_t": lambda key, value: _at_least(key, value, 0.0),
-            "min_reward": lambda key, value: _at_most(key, value, 0.0),
-            "batch_size": _whole_number_at_least_one,
-        }
-        for name, check in end_checks.items():
-            for field_name in ("end", "before_trigger"):
-                value = getattr(getattr(self.schedule, name), field_name)
-                if value is not None:
-                    check(f"schedule.{name}.{field_name}", value)
         for name, ceiling in self.schedule.walking_ceilings().items():
             scored = self.schedule.walking_training_return is None
             if scored and self.checkpoint.best_eval_episodes < 1:
@@ -625,3 +605,24 @@ def _finite(key: str, value: float) -> None:
 def _in_unit_interval(key: str, value: float) -> None:
     if not 0.0 < value <= 1.0:
         raise ConfigError(f"{key}={_show(value)}: must be in (0, 1]")
+
+
+def _non_negative(key: str, value: float) -> None:
+    _at_least(key, value, 0.0)
+
+
+def _non_positive(key: str, value: float) -> None:
+    _at_most(key, value, 0.0)
+
+
+# The rule each scheduled parameter's values obey wherever they are given: agent.<name>,
+# env.recipe.<name> and <name>_end, schedule.<name>.end and .before_trigger
+SCHEDULED_VALUE_CHECKS: dict[str, Callable[[str, float], None]] = {
+    "lr": _positive,
+    "tau": _in_unit_interval,
+    "sigma_a": _non_negative,
+    "sigma_t": _non_negative,
+    "min_reward": _non_positive,
+    "batch_size": _whole_number_at_least_one,
+    "updates_per_frame": _positive,
+}

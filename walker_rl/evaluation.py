@@ -57,7 +57,7 @@ def agent_config_of(state: dict[str, Any]) -> AgentConfig:
     try:
         return from_mapping(AgentConfig, state["config"]["agent"], "agent.")
     except (KeyError, TypeError, ValueError) as error:  # ConfigError is a ValueError
-        raise CheckpointError(f"checkpoint records no usable agent config ({error})") from None
+        raise CheckpointError(f"checkpoint does not hold a usable actor ({error})") from None
 
 
 def hidden_matmul_dtype_of(state: dict[str, Any], device: str | torch.device) -> str:

@@ -2,9 +2,8 @@
 
 Each knob sets one parameter on a live object, the way that object expects it changed, so a
 schedule never needs to know where a value lives. A new scheduled parameter is a name in
-``walker_rl.config.SCHEDULED_PARAMS``, a ``ScheduleConfig`` field and its end-value check
-(``TrainConfig.end_checks``), and here a setter in ``make_knobs`` and a reader in
-``read_knobs``.
+``walker_rl.config.SCHEDULED_PARAMS``, its value rule in ``SCHEDULED_VALUE_CHECKS`` and a
+``ScheduleConfig`` field, and here a setter in ``make_knobs`` and a reader in ``read_knobs``.
 """
 
 from __future__ import annotations

@@ -18,22 +18,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from walker_rl.run_log import SOLVED_RETURN, read_episodes
-
-
-def find_runs(paths: Sequence[str | Path]) -> list[Path]:
-    """Every run directory at or below ``paths`` (a run is a folder with ``episodes.csv``)."""
-    runs: list[Path] = []
-    for path in map(Path, paths):
-        if (path / "episodes.csv").is_file():
-            runs.append(path)
-        elif path.is_dir():
-            runs.extend(sorted(p.parent for p in path.rglob("episodes.csv")))
-        else:
-            raise FileNotFoundError(f"{path}: not a run directory or a folder of runs")
-    if not runs:
-        raise FileNotFoundError(f"no episodes.csv under {', '.join(map(str, paths))}")
-    return runs
+from walker_rl.run_log import SOLVED_RETURN, find_runs, read_episodes
 
 
 def _curves(run: Path) -> tuple[np.ndarray, np.ndarray]:

@@ -24,8 +24,7 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from walker_rl.plot import find_runs
-from walker_rl.run_log import SOLVED_RETURN, SOLVED_WINDOW, read_episodes
+from walker_rl.run_log import SOLVED_RETURN, SOLVED_WINDOW, find_runs, read_episodes
 
 
 def run_rows(runs: Sequence[Path]) -> list[dict]:

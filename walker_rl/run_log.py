@@ -11,6 +11,7 @@ import json
 import math
 import os
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -196,3 +197,18 @@ def truncate_csv(path: str | Path, column: str, last: float) -> None:
         writer.writerows(rows)
 
     replace_file(path, write)
+
+
+def find_runs(paths: Sequence[str | Path]) -> list[Path]:
+    """Every run directory at or below ``paths`` (a run is a folder with ``episodes.csv``)."""
+    runs: list[Path] = []
+    for path in map(Path, paths):
+        if (path / "episodes.csv").is_file():
+            runs.append(path)
+        elif path.is_dir():
+            runs.extend(sorted(p.parent for p in path.rglob("episodes.csv")))
+        else:
+            raise FileNotFoundError(f"{path}: not a run directory or a folder of runs")
+    if not runs:
+        raise FileNotFoundError(f"no episodes.csv under {', '.join(map(str, paths))}")
+    return runs

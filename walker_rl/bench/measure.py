@@ -39,8 +39,10 @@ OBSERVATION_SIZE, ACTION_SIZE = 24, 4  # BipedalWalker-v3
 
 @dataclass(frozen=True)
 class BenchSettings:
-    hidden_sizes: tuple[int, ...] = (400, 300)
-    batch_size: int = 100
+    """The sizes and run lengths of every benchmark figure (``QUICK``: tiny ones, for CI)."""
+
+    hidden_sizes: tuple[int, ...] = (400, 300)  # every implementation's networks: the paper's
+    batch_size: int = 100  # every update's batch: the paper's starting batch size
     repeats: int = 3  # each timed figure is the median of this many runs
     env_steps: int = 5000  # raw env steps per run
     collector_frames: int = 2000  # collector frames per run

@@ -1,11 +1,10 @@
-"""Timing update variants, each in its own process, and TorchRL's own parts to swap in.
+"""Timing update variants, each in its own process.
 
 torch.compile keeps its graphs on the code it compiles, so in one process a second compiled
 variant that is not compiled by ``compile_loss`` (which gives each loss code of its own)
 could run the first one's graphs: a script built on ``variant_main``
 (``scripts/whole_step_update.py``) times each variant in a fresh process, one after the
-other. ``use_torchrl_actor_loss`` and ``use_torchrl_soft_update`` give an
-agent TorchRL's own parts in place of walker_rl's (the tests compare the two).
+other.
 """
 
 from __future__ import annotations
@@ -21,7 +20,6 @@ from contextlib import contextmanager
 import torch
 from torch._dynamo.utils import counters
 from torchrl.data import TensorDictReplayBuffer
-from torchrl.objectives import SoftUpdate, TD3Loss
 
 from walker_rl.agent import TD3Agent
 from walker_rl.bench import SMOKE_TEST
@@ -35,8 +33,6 @@ from walker_rl.bench.measure import (
     round_ratios,
 )
 from walker_rl.bench.plain_td3 import PlainTD3
-from walker_rl.compiling import compile_loss
-from walker_rl.target_update import make_soft_update
 
 QUICK_UPDATES = 3  # --quick: updates per timed run (one run, one round)
 
@@ -225,22 +221,3 @@ def rate_after_warm_up(
         update()
     with no_recompiles(what):
         return calls_per_second(update, updates, repeats, warmup=0)
-
-
-def use_torchrl_actor_loss(agent: TD3Agent, backend: str | None = None) -> None:
-    """Gives ``agent`` TorchRL's own ``TD3Loss.actor_loss`` (both critics), compiled if asked.
-
-    The loss object stays (its parameters and state); only its class becomes ``TD3Loss``.
-    """
-    agent.loss.__class__ = TD3Loss
-    actor_loss = agent.loss.actor_loss
-    agent._actor_loss = actor_loss if backend is None else compile_loss(actor_loss, backend)
-
-
-def use_torchrl_soft_update(agent: TD3Agent) -> None:
-    """Gives a new ``agent`` TorchRL's own ``SoftUpdate`` in place of ``ForeachSoftUpdate``.
-
-    Only for an agent that has not trained yet: ``SoftUpdate`` copies the online networks
-    onto the targets, and the tau knob (``walker_rl.knobs``) keeps the old updater.
-    """
-    agent.target_updater = make_soft_update(agent.loss, 1.0 - agent.target_updater.eps, SoftUpdate)
