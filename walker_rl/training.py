@@ -116,6 +116,7 @@ def _compiles(cfg: TrainConfig, frames: int, episodes: int) -> bool:
 
 def _restore(
     resume: dict,
+    progress: Progress,
     run_dir: Path,
     env: TransformedEnv,
     agent: TD3Agent,
@@ -124,14 +125,14 @@ def _restore(
     buffer: TensorDictReplayBuffer,
 ) -> tuple[Summary, EpisodeTracker, int, float]:
     """Puts a run back where its checkpoint left it; returns its summary, tracker, frames and
-    update credit. Log rows written after the checkpoint are dropped (they are written again)."""
+    update credit (``progress`` is ``progress_of(resume)``). Log rows written after the
+    checkpoint are dropped (they are written again)."""
     agent.load_state_dict(resume["agent"])
     schedule.load_state_dict(resume["schedule"])
     for name, value in resume["knobs"].items():
         knobs[name](value)
     summary = Summary(**resume["summary"])
     summary.status = "running"
-    progress = progress_of(resume)
     tracker, frames = progress.tracker, progress.frames
     # the next reset starts the episode the uninterrupted run would have played next
     episode_seeder(env).episodes = summary.episodes + 1
@@ -200,7 +201,7 @@ def train(
             agent.reinit_actor()
     else:
         summary, tracker, frames, update_credit = _restore(
-            resume, run_dir, env, agent, schedule, knobs, buffer
+            resume, progress, run_dir, env, agent, schedule, knobs, buffer
         )
 
     _record_dtype(summary, agent.hidden_matmul_dtype)
