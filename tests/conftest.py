@@ -1,10 +1,10 @@
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 import torch
+from forked_python import run_python
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("WANDB_MODE", "offline")
@@ -43,14 +43,9 @@ def expected_updates(total_frames: int, first_update: int, frames_per_batch: int
 def run_train(
     *overrides: str, run_dir: Path, check: bool = True, env: dict | None = None
 ) -> subprocess.CompletedProcess:
-    """``python train.py`` in a subprocess, as a user runs it, writing into ``run_dir``."""
-    result = subprocess.run(
-        [sys.executable, "train.py", *overrides, f"hydra.run.dir={run_dir}"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=600,
-        env=env,
+    """``python train.py`` in a process of its own, as a user runs it, writing into ``run_dir``."""
+    result = run_python(
+        ["train.py", *overrides, f"hydra.run.dir={run_dir}"], cwd=ROOT, timeout=600, env=env
     )
     if check and result.returncode != 0:
         raise AssertionError(f"train.py failed ({result.returncode}):\n{result.stderr[-3000:]}")
@@ -69,14 +64,8 @@ def whole_and_resumed(*overrides: str, tmp_path: Path) -> tuple[Path, Path]:
 
 
 def resume_train(run_dir: Path, *overrides: str) -> subprocess.CompletedProcess:
-    """``python train.py resume=RUN_DIR OVERRIDES`` in a subprocess, as a user runs it."""
-    return subprocess.run(
-        [sys.executable, "train.py", f"resume={run_dir}", *overrides],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    """``python train.py resume=RUN_DIR OVERRIDES`` in a process of its own, as a user runs it."""
+    return run_python(["train.py", f"resume={run_dir}", *overrides], cwd=ROOT, timeout=300)
 
 
 def assert_same_optimizer_moments(a: dict, b: dict, names: tuple[str, ...]) -> None:

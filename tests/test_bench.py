@@ -8,7 +8,8 @@ import sys
 
 import pytest
 import torch
-from conftest import DEVICES, NEEDS_CUDA
+from conftest import DEVICES, NEEDS_CUDA, ROOT
+from forked_python import run_python
 
 from walker_rl.bench import SMOKE_TEST, end_to_end, measure, samplers
 from walker_rl.bench.measure import BenchSettings
@@ -108,11 +109,9 @@ IN_PROCESS_SECTIONS = ["env", "updates", "end_to_end", "arithmetic"]
 
 def quick_bench(tmp_path, *sections: str) -> tuple[subprocess.CompletedProcess, dict]:
     out = tmp_path / "bench.json"
-    done = subprocess.run(
-        [sys.executable, "-m", "walker_rl.bench", "--quick", "--only", *sections]
-        + ["--out", str(out)],
-        capture_output=True,
-        text=True,
+    done = run_python(
+        ["-m", "walker_rl.bench", "--quick", "--only", *sections, "--out", str(out)],
+        cwd=ROOT,
         timeout=900,
     )
     assert done.returncode == 0, done.stderr[-2000:]

@@ -2,10 +2,10 @@
 
 import os
 import subprocess
-import sys
 
 import pytest
 from conftest import TINY, run_train
+from forked_python import run_python
 
 from walker_rl.cli import command_line_error, group_options
 from walker_rl.compose import CONF_DIR
@@ -18,9 +18,7 @@ def options(group: str) -> list[str]:
 
 
 def run(script: str, *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, script, *args], cwd=ROOT, capture_output=True, text=True, timeout=120
-    )
+    return run_python([script, *args], cwd=ROOT, timeout=120)
 
 
 def test_group_options_mirror_the_conf_dirs():

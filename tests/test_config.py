@@ -5,8 +5,6 @@ import dataclasses
 import functools
 import importlib.util
 import itertools
-import subprocess
-import sys
 import types
 import typing
 from pathlib import Path
@@ -14,6 +12,7 @@ from typing import Any
 
 import pytest
 from conftest import ROOT
+from forked_python import run_python
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from omegaconf import OmegaConf
 
@@ -346,12 +345,8 @@ def test_train_py_reports_bad_values_in_one_line_and_exits_nonzero(override, nam
 
     if override == "device=cuda" and torch.cuda.is_available():
         pytest.skip("CUDA is available here")
-    result = subprocess.run(
-        [sys.executable, "train.py", override, f"hydra.run.dir={tmp_path / 'run'}"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=120,
+    result = run_python(
+        ["train.py", override, f"hydra.run.dir={tmp_path / 'run'}"], cwd=ROOT, timeout=120
     )
     assert result.returncode == 2
     lines = [line for line in result.stderr.splitlines() if line.strip()]

@@ -12,6 +12,7 @@ import pytest
 import torch
 import yaml
 from conftest import NEEDS_CUDA, ROOT, TINY, run_train
+from forked_python import run_python
 
 from walker_rl.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from walker_rl.devices import resolve_hidden_matmul_dtype
@@ -46,13 +47,7 @@ def test_an_evaluation_is_named_after_the_run_of_its_checkpoint(checkpoint, tmp_
 
 
 def run_eval(*overrides, out_dir):
-    return subprocess.run(
-        [sys.executable, "eval.py", *overrides, f"hydra.run.dir={out_dir}"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
+    return run_python(["eval.py", *overrides, f"hydra.run.dir={out_dir}"], cwd=ROOT, timeout=600)
 
 
 def gymnasium_returns(actor, seeds, hardcore=False):

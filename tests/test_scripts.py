@@ -6,10 +6,10 @@ the current code, not what it measures. The scripts that read a training run get
 
 import re
 import subprocess
-import sys
 
 import pytest
 from conftest import ROOT, TINY, run_train
+from forked_python import run_python
 
 from walker_rl.bench import SMOKE_TEST
 
@@ -52,13 +52,7 @@ EXPECTED = {
 
 
 def run_script(name: str, *args: str, timeout: int = 600) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, str(SCRIPTS / name), *args],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
+    return run_python([str(SCRIPTS / name), *args], cwd=ROOT, timeout=timeout)
 
 
 @pytest.fixture(scope="module")

@@ -9,15 +9,12 @@ import time
 
 import yaml
 from conftest import ROOT, TINY
+from forked_python import run_python
 
 
 def multirun(*overrides, sweep_dir, timeout=600):
-    return subprocess.run(
-        [sys.executable, "train.py", "-m", *overrides, f"hydra.sweep.dir={sweep_dir}"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
+    return run_python(
+        ["train.py", "-m", *overrides, f"hydra.sweep.dir={sweep_dir}"], cwd=ROOT, timeout=timeout
     )
 
 
