@@ -8,10 +8,11 @@ imported those modules once and forks a child per command: the child runs the sc
 as ``python SCRIPT ARGS`` would from there on, and exits with the script's exit status.
 
 The fork is used only where it cannot differ from a fresh interpreter: the same environment
-variables as the server started with (the modules read some at import time), no CUDA
-initialised before the fork, and a server that is alive. Anything else, or
-``WALKER_TESTS_FORK=0``, runs a real ``subprocess.run``. Commands that need a signal sent to
-them mid-run (``subprocess.Popen``) are started by the tests themselves, not here.
+variables as the server started with (the modules read some at import time), a machine
+without CUDA (a process that forked from one that touched the CUDA driver cannot use it),
+and a server that is alive. Anything else, or ``WALKER_TESTS_FORK=0``, runs a real
+``subprocess.run``. Commands that need a signal sent to them mid-run (``subprocess.Popen``)
+are started by the tests themselves, not here.
 """
 
 from __future__ import annotations
@@ -65,7 +66,7 @@ class _Server:
         self._process: subprocess.Popen | None = None
         self._environment: dict[str, str] | None = None
         self._lock = threading.Lock()
-        self._broken = os.environ.get("WALKER_TESTS_FORK", "1") == "0"
+        self._broken = os.environ.get("WALKER_TESTS_FORK", "1") == "0" or _has_cuda()
 
     def usable(self) -> bool:
         if self._broken:
@@ -141,6 +142,12 @@ class _Server:
             self._process.wait()
 
 
+def _has_cuda() -> bool:
+    import torch
+
+    return torch.cuda.is_available()
+
+
 def _environment() -> dict[str, str]:
     """The environment a command would get, less what pytest changes from test to test."""
     return {k: v for k, v in os.environ.items() if k != "PYTEST_CURRENT_TEST"}
@@ -163,10 +170,7 @@ def _serve() -> None:
     os.dup2(2, 1)  # whatever an import prints stays off the reply channel
     for name in PRELOADED_MODULES:
         importlib.import_module(name)
-    import torch
-
-    # a child cannot use CUDA once its parent has initialised it
-    replies.write(json.dumps({"ready": not torch.cuda.is_initialized()}) + "\n")
+    replies.write(json.dumps({"ready": True}) + "\n")
     replies.flush()
     for line in requests:
         request = json.loads(line)

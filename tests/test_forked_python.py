@@ -9,7 +9,13 @@ import pytest
 from conftest import ROOT, TINY
 from forked_python import run_python
 
+NEEDS_FORK = pytest.mark.skipif(
+    not forked_python._SERVER.usable(),
+    reason="commands run fresh here: CUDA, or WALKER_TESTS_FORK=0",
+)
 
+
+@NEEDS_FORK
 @pytest.mark.parametrize(
     "args",
     [
@@ -38,6 +44,7 @@ def test_a_forked_command_gives_what_a_fresh_interpreter_gives(args, tmp_path):
     )
 
 
+@NEEDS_FORK
 def test_a_forked_command_sees_the_callers_environment_or_runs_fresh(tmp_path, monkeypatch):
     run_python(["train.py", "--help"], cwd=ROOT, timeout=120)  # the server is up
     monkeypatch.setenv("RL_LOGGING_LEVEL", "INFO")
@@ -46,6 +53,7 @@ def test_a_forked_command_sees_the_callers_environment_or_runs_fresh(tmp_path, m
     assert forked_python._SERVER.usable()
 
 
+@NEEDS_FORK
 def test_a_forked_command_past_its_timeout_is_killed(tmp_path):
     with pytest.raises(subprocess.TimeoutExpired):
         run_python(
