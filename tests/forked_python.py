@@ -216,9 +216,10 @@ def _child(request: dict) -> None:
                 sys.path[0] = os.getcwd()
                 runpy.run_module(args[1], run_name="__main__", alter_sys=True)
             else:
+                script = Path(args[0]).resolve()  # python's __file__ for a script
                 sys.argv = list(args)
-                sys.path[0] = str(Path(args[0]).resolve().parent)
-                runpy.run_path(args[0], run_name="__main__")
+                sys.path[0] = str(script.parent)
+                runpy.run_path(str(script), run_name="__main__")
             code = 0
         except SystemExit as exit_request:
             code = _exit_code(exit_request.code)
