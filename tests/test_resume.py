@@ -26,6 +26,7 @@ from conftest import (
     run_train,
     whole_and_resumed,
 )
+from forked_python import run_python
 
 from walker_rl.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from walker_rl.config import ConfigError
@@ -128,16 +129,9 @@ def test_resume_refuses_a_different_run(overrides, message, tmp_path):
     run_dir, other = tmp_path / "run", tmp_path / "other"
     run_train(*TINY, "total_episodes=1", "total_frames=5000", run_dir=run_dir)
     before = files_of(run_dir)
-    result = subprocess.run(
-        [
-            sys.executable,
-            "train.py",
-            f"resume={run_dir}",
-            *(o.format(other=other) for o in overrides),
-        ],
+    result = run_python(
+        ["train.py", f"resume={run_dir}", *(o.format(other=other) for o in overrides)],
         cwd=ROOT,
-        capture_output=True,
-        text=True,
         timeout=120,
     )
     assert result.returncode == 2 and message in result.stderr
@@ -168,13 +162,7 @@ def test_a_key_added_since_the_run_is_compared_with_the_default_it_ran_with(tmp_
 
 
 def test_resume_of_a_missing_directory_is_refused(tmp_path):
-    result = subprocess.run(
-        [sys.executable, "train.py", f"resume={tmp_path / 'nothing'}"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    result = run_python(["train.py", f"resume={tmp_path / 'nothing'}"], cwd=ROOT, timeout=120)
     assert result.returncode == 2 and "nothing to resume" in result.stderr
 
 
@@ -189,12 +177,8 @@ def test_a_new_run_refuses_to_clobber_an_old_one(tmp_path):
 def test_a_sweep_refuses_a_directory_that_holds_runs(tmp_path):
     run_train(*TINY, "total_episodes=1", run_dir=tmp_path / "0")
     before = files_of(tmp_path)
-    result = subprocess.run(
-        [sys.executable, "train.py", "-m", *TINY, "seed=0,1", f"hydra.sweep.dir={tmp_path}"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=120,
+    result = run_python(
+        ["train.py", "-m", *TINY, "seed=0,1", f"hydra.sweep.dir={tmp_path}"], cwd=ROOT, timeout=120
     )
     assert result.returncode == 2 and "already holds runs" in result.stderr
     assert files_of(tmp_path) == before
@@ -232,12 +216,8 @@ def test_signal_mid_run_keeps_everything_and_resume_continues(sig, tmp_path):
     state = load_checkpoint(tmp_path / "checkpoints" / "last.pt")
     assert state["summary"]["episodes"] == len(rows)
     frames = state["progress"]["frames"]
-    result = subprocess.run(
-        [sys.executable, "train.py", f"resume={tmp_path}", f"total_frames={frames + 300}"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=300,
+    result = run_python(
+        ["train.py", f"resume={tmp_path}", f"total_frames={frames + 300}"], cwd=ROOT, timeout=300
     )
     assert result.returncode == 0, result.stderr
     assert "starting with an empty replay buffer" in result.stderr  # saved without its buffer
@@ -427,13 +407,7 @@ def test_resume_from_a_bad_last_pt_is_one_line_and_touches_nothing(kind, tmp_pat
     write_bad_checkpoint(kind, last)
     (tmp_path / "episodes.csv").write_text("episode,frames\n1,80\n")
     before = {p: p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()}
-    result = subprocess.run(
-        [sys.executable, "train.py", f"resume={tmp_path}"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    result = run_python(["train.py", f"resume={tmp_path}"], cwd=ROOT, timeout=120)
     assert result.returncode == 2
     assert (
         result.stderr.startswith(f"error: checkpoint {last}: ") and result.stderr.count("\n") == 1
