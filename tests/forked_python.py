@@ -174,6 +174,8 @@ def _serve() -> None:
     replies.flush()
     for line in requests:
         request = json.loads(line)
+        sys.stdout.flush()
+        sys.stderr.flush()
         pid = os.fork()
         if pid == 0:
             replies.close()
@@ -204,11 +206,10 @@ def _child(request: dict) -> None:
         stdin = os.open(os.devnull, os.O_RDONLY)
         stdout = os.open(request["stdout"], os.O_WRONLY | os.O_CREAT | os.O_TRUNC)
         stderr = os.open(request["stderr"], os.O_WRONLY | os.O_CREAT | os.O_TRUNC)
+        # the same stream objects on new files: loggers made at import (TorchRL's) hold them
         for source, target in ((stdin, 0), (stdout, 1), (stderr, 2)):
             os.dup2(source, target)
-        sys.stdin = open(0, closefd=False)  # noqa: SIM115 - the process's own stream
-        sys.stdout = open(1, "w", closefd=False)  # noqa: SIM115
-        sys.stderr = open(2, "w", closefd=False)  # noqa: SIM115
+            os.close(source)
         args = request["args"]
         try:
             if args[0] == "-m":
