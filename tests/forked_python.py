@@ -7,12 +7,13 @@ imported those modules once and forks a child per command: the child runs the sc
 ``__main__`` with the command's arguments, working directory and standard streams, exactly
 as ``python SCRIPT ARGS`` would from there on, and exits with the script's exit status.
 
-The fork is used only where it cannot differ from a fresh interpreter: the same environment
-variables as the server started with (the modules read some at import time), a machine
-without CUDA (a process that forked from one that touched the CUDA driver cannot use it),
-and a server that is alive. Anything else, or ``WALKER_TESTS_FORK=0``, runs a real
-``subprocess.run``. Commands that need a signal sent to them mid-run (``subprocess.Popen``)
-are started by the tests themselves, not here.
+The fork is used only where it cannot differ from a fresh interpreter. The server runs in
+the environment the command would get (the modules read some variables at import time): when
+the caller's environment has changed since the server started, a new server starts in it.
+On a machine with CUDA (a process that forked from one that touched the CUDA driver cannot
+use it), with an ``env`` of the command's own, if the server fails, or with
+``WALKER_TESTS_FORK=0``, each command runs as a real ``subprocess.run``. Commands that need
+a signal sent to them mid-run (``subprocess.Popen``) are started by the tests themselves.
 """
 
 from __future__ import annotations
@@ -66,15 +67,17 @@ class _Server:
         self._process: subprocess.Popen | None = None
         self._environment: dict[str, str] | None = None
         self._lock = threading.Lock()
+        self._stop_registered = False
         self._broken = os.environ.get("WALKER_TESTS_FORK", "1") == "0" or _has_cuda()
 
     def usable(self) -> bool:
-        if self._broken:
-            return False
-        return self._environment is None or _environment() == self._environment
+        return not self._broken
 
     def run(self, args: list[str], cwd: Path, timeout: float) -> subprocess.CompletedProcess | None:
         with self._lock:
+            if self._process is not None and _environment() != self._environment:
+                self._stop()  # preloaded under other variables
+                self._process = None
             if self._process is None and not self._start():
                 return None
             with tempfile.TemporaryDirectory() as folder:
@@ -129,7 +132,9 @@ class _Server:
             self._give_up()
             return False
         self._environment = _environment()
-        atexit.register(self._stop)
+        if not self._stop_registered:
+            atexit.register(self._stop)
+            self._stop_registered = True
         return True
 
     def _give_up(self) -> None:

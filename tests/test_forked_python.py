@@ -45,12 +45,18 @@ def test_a_forked_command_gives_what_a_fresh_interpreter_gives(args, tmp_path):
 
 
 @NEEDS_FORK
-def test_a_forked_command_sees_the_callers_environment_or_runs_fresh(tmp_path, monkeypatch):
-    run_python(["train.py", "--help"], cwd=ROOT, timeout=120)  # the server is up
-    monkeypatch.setenv("RL_LOGGING_LEVEL", "INFO")
-    assert not forked_python._SERVER.usable()  # torchrl reads it at import: a fresh process
-    monkeypatch.delenv("RL_LOGGING_LEVEL")
-    assert forked_python._SERVER.usable()
+def test_a_forked_command_runs_in_the_callers_environment(tmp_path, monkeypatch):
+    """TorchRL reads RL_LOGGING_LEVEL when it is imported: a server preloaded without it
+    would give the command another logger level than a fresh interpreter gives it."""
+    script = tmp_path / "level.py"
+    script.write_text("import logging, torchrl\nprint(logging.getLogger('torchrl').level)\n")
+    before = run_python([str(script)], cwd=tmp_path, timeout=120)
+    monkeypatch.setenv("RL_LOGGING_LEVEL", "ERROR")
+    after = run_python([str(script)], cwd=tmp_path, timeout=120)
+    fresh = subprocess.run(
+        [sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=120
+    )
+    assert after.stdout == fresh.stdout == "40\n" != before.stdout
 
 
 @NEEDS_FORK
