@@ -47,7 +47,7 @@ PRELOADED_MODULES = (
 
 
 def run_python(
-    args: list[str], cwd: Path, timeout: float, env: dict[str, str] | None = None
+    args: list[str], cwd: Path, timeout: float | None = None, env: dict[str, str] | None = None
 ) -> subprocess.CompletedProcess:
     """``subprocess.run([sys.executable, *args], cwd=cwd, capture_output=True, text=True,
     timeout=timeout, env=env)``, forked from the preloaded server where that is the same."""
@@ -61,7 +61,8 @@ def run_python(
 
 
 class _Server:
-    """The client side: starts ``python forked_python.py`` on first use, one command at a time."""
+    """The client side: starts ``python forked_python.py`` on first use (and again in a changed
+    environment) and hands it one command at a time."""
 
     def __init__(self) -> None:
         self._process: subprocess.Popen | None = None
@@ -73,11 +74,12 @@ class _Server:
     def usable(self) -> bool:
         return not self._broken
 
-    def run(self, args: list[str], cwd: Path, timeout: float) -> subprocess.CompletedProcess | None:
+    def run(
+        self, args: list[str], cwd: Path, timeout: float | None
+    ) -> subprocess.CompletedProcess | None:
         with self._lock:
-            if self._process is not None and _environment() != self._environment:
-                self._stop()  # preloaded under other variables
-                self._process = None
+            if _environment() != self._environment:
+                self._stop()  # preloaded under other variables, or not started yet
             if self._process is None and not self._start():
                 return None
             with tempfile.TemporaryDirectory() as folder:
@@ -96,16 +98,18 @@ class _Server:
                 except (OSError, ValueError, KeyError):
                     self._give_up()
                     return None
-                timer = threading.Timer(timeout, _kill, (pid,))
-                timer.start()
+                timer = None if timeout is None else threading.Timer(timeout, _kill, (pid,))
+                if timer is not None:
+                    timer.start()
                 try:
                     reply = json.loads(self._process.stdout.readline())
                 except (OSError, ValueError):
                     self._give_up()
                     raise
                 finally:
-                    timer.cancel()
-                if reply["returncode"] == -signal.SIGKILL:
+                    if timer is not None:
+                        timer.cancel()
+                if timeout is not None and reply["returncode"] == -signal.SIGKILL:
                     raise subprocess.TimeoutExpired([sys.executable, *args], timeout)
                 return subprocess.CompletedProcess(
                     [sys.executable, *args],
@@ -145,6 +149,7 @@ class _Server:
         if self._process is not None and self._process.poll() is None:
             self._process.kill()
             self._process.wait()
+        self._process = None
 
 
 def _has_cuda() -> bool:

@@ -189,9 +189,7 @@ def test_a_default_run_as_short_as_the_benchmarks_runs_eager(tmp_path):
 
 
 def test_help_and_the_ratios_of_sections_not_run():
-    done = subprocess.run(
-        [sys.executable, "-m", "walker_rl.bench", "--help"], capture_output=True, text=True
-    )
+    done = run_python(["-m", "walker_rl.bench", "--help"], cwd=ROOT)
     assert done.returncode == 0 and "--only" in done.stdout and "smoke test" in done.stdout
     from walker_rl.bench.__main__ import SECTIONS, _ratios
 
@@ -222,11 +220,7 @@ def test_sampler_priorities_are_heavy_tailed_and_acceptance_exact():
 
 
 def test_bench_rejects_bad_threads():
-    done = subprocess.run(
-        [sys.executable, "-m", "walker_rl.bench", "--threads", "0"],
-        capture_output=True,
-        text=True,
-    )
+    done = run_python(["-m", "walker_rl.bench", "--threads", "0"], cwd=ROOT)
     assert done.returncode == 2
     assert "--threads=0: must be at least 1" in done.stderr
 
@@ -251,11 +245,7 @@ BAD_DEVICES = ["tpu", "cuda:x"] + ([] if torch.cuda.is_available() else ["cuda"]
 
 @pytest.mark.parametrize("device", BAD_DEVICES)
 def test_bench_rejects_a_device_it_cannot_use_in_one_line(device):
-    done = subprocess.run(
-        [sys.executable, "-m", "walker_rl.bench", "--quick", "--device", device],
-        capture_output=True,
-        text=True,
-    )
+    done = run_python(["-m", "walker_rl.bench", "--quick", "--device", device], cwd=ROOT)
     assert done.returncode == 2
     assert (
         done.stderr.strip()

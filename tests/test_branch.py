@@ -4,11 +4,10 @@ writes nothing."""
 import csv
 import json
 import shutil
-import subprocess
-import sys
 
 import pytest
 from conftest import ROOT, TINY, resume_train, run_train
+from forked_python import run_python
 
 from walker_rl.branch import branch_run
 from walker_rl.checkpoint import load_checkpoint, save_checkpoint
@@ -104,26 +103,13 @@ def test_a_walking_cap_already_applied_cannot_be_branched_away(source, tmp_path)
 
 def test_the_command_line_says_one_line_and_leaves_an_existing_run_alone(source, tmp_path):
     before = (source / "episodes.csv").read_bytes()
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "walker_rl.branch",
-            str(tmp_path),
-            str(source),
-            "schedule.horizon=9",
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
+    result = run_python(
+        ["-m", "walker_rl.branch", str(tmp_path), str(source), "schedule.horizon=9"], cwd=ROOT
     )
     assert result.returncode == 2
     assert result.stderr.strip().count("\n") == 0 and "nothing to branch from" in result.stderr
-    result = subprocess.run(
-        [sys.executable, "-m", "walker_rl.branch", str(source), str(source), "schedule.horizon=9"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
+    result = run_python(
+        ["-m", "walker_rl.branch", str(source), str(source), "schedule.horizon=9"], cwd=ROOT
     )
     assert result.returncode == 2 and "not empty" in result.stderr
     assert (source / "episodes.csv").read_bytes() == before

@@ -3,8 +3,6 @@
 import json
 import os
 import pickle
-import subprocess
-import sys
 
 import gymnasium as gym
 import numpy as np
@@ -154,19 +152,9 @@ def test_video_decodes_with_one_frame_per_step(trained_run, tmp_path, video_form
 
 def test_plot_draws_a_png_from_runs(trained_run, tmp_path):
     out = tmp_path / "curves.png"
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "walker_rl.plot",
-            str(trained_run),
-            str(trained_run.parent),
-            "-o",
-            str(out),
-        ],
+    result = run_python(
+        ["-m", "walker_rl.plot", str(trained_run), str(trained_run.parent), "-o", str(out)],
         cwd=ROOT,
-        capture_output=True,
-        text=True,
         timeout=120,
     )
     assert result.returncode == 0, result.stderr

@@ -3,12 +3,11 @@
 import json
 import os
 import struct
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 from conftest import ROOT, TINY, expected_updates, run_train
+from forked_python import run_python
 
 from walker_rl.config import TrainConfig
 from walker_rl.run_log import CsvLog
@@ -156,9 +155,8 @@ def test_tensorboard_events_hold_the_episode_returns(tmp_path):
 def test_eval_sends_statistics_and_video_to_wandb(tmp_path):
     run_train(*TINY, run_dir=tmp_path / "run")
     out = tmp_path / "eval"
-    result = subprocess.run(
+    result = run_python(
         [
-            sys.executable,
             "eval.py",
             f"checkpoint={tmp_path / 'run'}",
             "episodes=1",
@@ -169,8 +167,6 @@ def test_eval_sends_statistics_and_video_to_wandb(tmp_path):
             f"hydra.run.dir={out}",
         ],
         cwd=ROOT,
-        capture_output=True,
-        text=True,
         timeout=300,
     )
     assert result.returncode == 0, result.stderr

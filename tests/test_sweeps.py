@@ -30,10 +30,8 @@ def test_two_job_multirun_writes_two_runs_and_a_summary(tmp_path):
     assert "seed=0" in rows[0]["overrides"] and "seed=1" in rows[1]["overrides"]
     assert all(row["status"] == "finished" for row in rows)
     assert "| job | overrides |" in (tmp_path / "summary.md").read_text()
-    plot = subprocess.run(
-        [sys.executable, "-m", "walker_rl.plot", str(tmp_path), "-o", str(tmp_path / "c.png")],
-        cwd=ROOT,
-        capture_output=True,
+    plot = run_python(
+        ["-m", "walker_rl.plot", str(tmp_path), "-o", str(tmp_path / "c.png")], cwd=ROOT
     )
     assert plot.returncode == 0 and (tmp_path / "c.png").stat().st_size > 0
 
