@@ -203,6 +203,7 @@ ADDED_SINCE = {
     ("agent", "candidate_average_frames"): 0,
     ("agent", "hidden_matmul_dtype"): "float32",
     ("replay", "reclip_rewards"): False,
+    ("stop_at_trigger",): False,
     **{("schedule", name, "before_trigger"): None for name in SCHEDULED_PARAMS},
 }
 
@@ -462,6 +463,7 @@ TRAIN_FREE = {
     "agent.actor_layer_norm",
     "agent.fork.adaptive_weight",
     "replay.reclip_rewards",
+    "stop_at_trigger",
     "schedule.name",
     "wandb.project",
     "wandb.entity",

@@ -75,6 +75,24 @@ def test_resume_reaches_the_state_of_an_uninterrupted_run(device, tmp_path):
     assert [r["return"] for r in rows_a] == [r["return"] for r in rows_b]
 
 
+def test_a_run_stopped_at_its_trigger_resumes_to_the_uninterrupted_run(tmp_path):
+    whole, split = tmp_path / "whole", tmp_path / "split"
+    run_train(*SMALL, "total_episodes=3", run_dir=whole)
+    run_train(*SMALL, "total_episodes=3", "stop_at_trigger=true", run_dir=split)
+    stopped = json.loads((split / "summary.json").read_text())
+    assert stopped["status"] == "finished"
+    assert stopped["episodes"] == stopped["trigger_episode"] == 1  # stall reward -200
+    before = files_of(split)
+    refused = resume_train(split)
+    assert refused.returncode == 2 and "give stop_at_trigger=false" in refused.stderr
+    assert len(refused.stderr.strip().splitlines()) == 1
+    assert files_of(split) == before
+    assert resume_train(split, "stop_at_trigger=false").returncode == 0
+    rows_whole, rows_split = episodes(whole), episodes(split)
+    assert len(rows_split) == 3
+    assert [r["return"] for r in rows_whole] == [r["return"] for r in rows_split]
+
+
 def test_a_run_with_colored_noise_resumes_to_the_same_episodes(tmp_path):
     # one noise sequence per episode, drawn from torch's generator that checkpoints save
     whole, split = whole_and_resumed(*SMALL, "agent.exploration_noise=colored", tmp_path=tmp_path)

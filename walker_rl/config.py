@@ -426,6 +426,10 @@ class TrainConfig:
     wandb: WandbConfig = field(default_factory=WandbConfig)
     checkpoint: CheckpointConfig = field(default_factory=CheckpointConfig)
     target_avg10: float | None = None  # stop once the 10-episode average reaches this
+    # stop after the collector batch in which the schedules' trigger fires (the first clipped
+    # return above the stall reward): a screen of the stretch before it, which a resume with
+    # stop_at_trigger=false continues
+    stop_at_trigger: bool = False
     resume: str | None = None  # a run directory to continue (see walker_rl.resume)
     # summary.json's "objective" (what train.py returns to a Hydra sweeper): the mean raw
     # return of the last this many episodes (the paper's search used the last 200 of 400)
@@ -488,6 +492,11 @@ class TrainConfig:
     def target_reached(self, avg10: float) -> bool:
         """Whether a 10-episode average of ``avg10`` reaches ``target_avg10`` (never if None)."""
         return self.target_avg10 is not None and avg10 >= self.target_avg10
+
+    def trigger_stops(self, fired_at: int | None) -> bool:
+        """Whether ``stop_at_trigger`` ends a run whose trigger fired at episode ``fired_at``
+        (None: not yet)."""
+        return self.stop_at_trigger and fired_at is not None
 
 
 VIDEO_FORMATS = ("mp4", "gif")

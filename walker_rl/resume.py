@@ -30,6 +30,7 @@ MAY_CHANGE = (
     "total_frames",
     "total_episodes",
     "target_avg10",
+    "stop_at_trigger",
     "progress",
     "threads",
     "compile",
@@ -141,6 +142,12 @@ def resume_run(run_dir: str | Path, overrides: Sequence[str]) -> tuple[TrainConf
             f"resume={run_dir}: the run's 10-episode average {tracker.avg10:.1f} has reached "
             f"target_avg10={config.target_avg10:g}; give target_avg10=null or a higher value "
             "to extend it"
+        )
+    fired_at = state.get("schedule", {}).get("fired_at")
+    if config.trigger_stops(fired_at):
+        raise ConfigError(
+            f"resume={run_dir}: the run's schedules were triggered at episode {fired_at} and "
+            "stop_at_trigger=true stops it there; give stop_at_trigger=false to extend it"
         )
     return config, state
 

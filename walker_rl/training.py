@@ -239,7 +239,11 @@ def train(
                 if stop.signal is not None:
                     summary.status = "interrupted"
                     break
-                if cfg.budget_spent(frames, summary.episodes) or cfg.target_reached(tracker.avg10):
+                if (
+                    cfg.budget_spent(frames, summary.episodes)
+                    or cfg.target_reached(tracker.avg10)
+                    or cfg.trigger_stops(schedule.trigger.fired_at)
+                ):
                     summary.status = "finished"
                     break
         finally:
