@@ -143,7 +143,7 @@ def resume_run(run_dir: str | Path, overrides: Sequence[str]) -> tuple[TrainConf
             f"target_avg10={config.target_avg10:g}; give target_avg10=null or a higher value "
             "to extend it"
         )
-    fired_at = state.get("schedule", {}).get("fired_at")
+    fired_at = state["schedule"]["fired_at"]
     if config.trigger_stops(fired_at):
         raise ConfigError(
             f"resume={run_dir}: the run's schedules were triggered at episode {fired_at} and "
