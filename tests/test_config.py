@@ -88,6 +88,11 @@ def test_the_default_is_the_walker_recipe_on_the_papers_final_set_up():
     # more exploration noise until the trigger, the paper's schedule from its start after it
     assert schedules["sigma_a"].before_trigger == 0.3 > cfg.agent.sigma_a
     schedules["sigma_a"] = dataclasses.replace(schedules["sigma_a"], before_trigger=None)
+    # the paper's target-smoothing noise until the trigger, more of it from there on
+    assert schedules["sigma_t"].before_trigger == paper.agent.sigma_t < cfg.agent.sigma_t
+    schedules["sigma_t"] = dataclasses.replace(
+        schedules["sigma_t"], before_trigger=None, end=paper_schedules["sigma_t"].end
+    )
     assert schedules == paper_schedules
     assert (cfg.agent.lr, cfg.agent.sigma_a, cfg.replay.capacity) == (
         paper.agent.lr,
@@ -136,9 +141,19 @@ KEPT_CANDIDATES_RUNS = {
     "walker_bfloat16": lambda seed: True,
     "walker_candidate_average": lambda seed: seed >= 5,
 }
+# the overrides that keep the target-smoothing noise at the recipe's 0.2 from the trigger on
+SIGMA_T_AT_TRIGGER_OFF = (
+    "agent.sigma_t=0.2",
+    "schedule.sigma_t.end=0.2",
+    "schedule.sigma_t.before_trigger=null",
+)
 # what python train.py gained after the runs of the other folders, in order, each as the
-# override that turns it off; a folder here ran the default with its first n of them
-DEFAULT_CHANGES = ("schedule.sigma_a.before_trigger=null", "agent.candidate_average_frames=0")
+# overrides that turn it off; a folder here ran the default with its first n of them
+DEFAULT_CHANGES = (
+    "schedule.sigma_a.before_trigger=null",
+    "agent.candidate_average_frames=0",
+    *SIGMA_T_AT_TRIGGER_OFF,
+)
 DEFAULT_CHANGES_RUN = {"walker_noise_before_trigger": 1, "walker_candidate_average": 2}
 # the runs of the default once it held the exploration noise at 0.3 until the trigger, and
 # once best.pt's candidates were the moving average of the actor's weights
@@ -239,6 +254,25 @@ def test_only_the_walker_learner_rounds_its_hidden_products(overrides, dtype):
 )
 def test_only_the_walker_schedule_caps_the_learning_rate_once_best_pt_walks(overrides, walking_lr):
     assert compose_train_config(overrides).schedule.walking_lr == walking_lr
+
+
+@pytest.mark.parametrize(
+    ("overrides", "before", "after", "end"),
+    [
+        ([], 0.2, 0.3, 0.3),
+        (["env=hardcore"], 0.2, 0.3, 0.3),
+        (["env=hardcore", "schedule=cosine"], None, 0.2, 0.125),
+        (["experiment=paper_normal"], None, 0.2, 0.2),
+        (["experiment=paper_hardcore"], None, 0.2, 0.125),
+        (["experiment=baseline"], None, 0.2, None),
+    ],
+)
+def test_only_the_walker_schedule_raises_the_target_noise_from_the_trigger(
+    overrides, before, after, end
+):
+    cfg = compose_train_config(overrides)
+    assert cfg.schedule.sigma_t.before_trigger == before
+    assert (cfg.agent.sigma_t, cfg.schedule.sigma_t.end) == (after, end)
 
 
 def test_baseline_is_the_papers_initial_hyperparameters():

@@ -11,13 +11,23 @@
 # Until the trigger the exploration noise is 0.3, then the schedule runs from the recipe's 0.18:
 # on seeds 0-9 the trigger came at a median episode of 29 against 39 (docs/results.md).
 # schedule.sigma_a.before_trigger=null keeps 0.18 before the trigger too.
+# The target-smoothing noise (sigma_t) is the recipe's 0.2 until the trigger and 0.3 from it
+# on: on seeds 0-4 of a CPU without bfloat16 instructions, each run the same as with 0.2 up
+# to its trigger, 300 came sooner on every seed, at a median of 86 episodes against 103
+# (docs/results.md). schedule.sigma_t.before_trigger=null agent.sigma_t=0.2
+# schedule.sigma_t.end=0.2 keeps 0.2 throughout (on hardcore, not measured with the change:
+# the recipe's 0.2 -> 0.125 is agent.sigma_t=0.2 schedule.sigma_t.end=0.125).
 defaults:
   - paper@schedule
   - override /learner: walker
   - _self_
 
+agent:
+  sigma_t: 0.3
+
 schedule:
   name: walker
   batch_size: {kind: constant}
   sigma_a: {before_trigger: 0.3}
+  sigma_t: {before_trigger: 0.2, end: 0.3}
   walking_lr: 0.0001
