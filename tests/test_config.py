@@ -150,9 +150,9 @@ SIGMA_T_AT_TRIGGER_OFF = (
 # what python train.py gained after the runs of the other folders, in order, each as the
 # overrides that turn it off; a folder here ran the default with its first n of them
 DEFAULT_CHANGES = (
-    "schedule.sigma_a.before_trigger=null",
-    "agent.candidate_average_frames=0",
-    *SIGMA_T_AT_TRIGGER_OFF,
+    ("schedule.sigma_a.before_trigger=null",),
+    ("agent.candidate_average_frames=0",),
+    SIGMA_T_AT_TRIGGER_OFF,
 )
 DEFAULT_CHANGES_RUN = {"walker_noise_before_trigger": 1, "walker_candidate_average": 2}
 # the runs of the default once it held the exploration noise at 0.3 until the trigger, and
@@ -185,7 +185,8 @@ def test_the_runs_behind_the_readme_ran_the_default(folder, seed):
         kept = folder in KEPT_CANDIDATES_RUNS and KEPT_CANDIDATES_RUNS[folder](seed)
         keys = PROTOCOL_KEYS + (KEPT_CANDIDATES if kept else ())
     overrides = [key.format(seed=seed) for key in keys]
-    overrides += DEFAULT_CHANGES[DEFAULT_CHANGES_RUN.get(folder, 0) :]
+    for change in DEFAULT_CHANGES[DEFAULT_CHANGES_RUN.get(folder, 0) :]:
+        overrides += change
     dtype = BFLOAT16_RUNS[folder](seed) if folder in BFLOAT16_RUNS else "float32"
     overrides.append(f"agent.hidden_matmul_dtype={dtype}")
     composed = dataclasses.asdict(compose_train_config(overrides))
